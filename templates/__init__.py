@@ -1,0 +1,1 @@
+"""Jinja templates of the CalculiX decks (installed as gearwear_ccx.templates)."""
