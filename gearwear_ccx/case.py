@@ -1,0 +1,301 @@
+"""Case files: TOML read with tomllib, checked key by key, turned into typed objects.
+
+A case names the pair, the two gears, the load and the materials; optional sections set
+the basic rack and the mesh. Every problem is reported as an :class:`InputError` that
+names the file, the key and what is allowed, so a user can fix it without reading code.
+"""
+
+from __future__ import annotations
+
+import math
+import tomllib
+from collections.abc import Callable, Mapping
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+from .errors import InputError
+from .geometry import BasicRack, GearSpec, PairSpec
+
+
+@dataclass(frozen=True)
+class Material:
+    """Isotropic elastic material with an optional Archard/VDI 2736 wear coefficient."""
+
+    name: str
+    youngs_modulus_MPa: float
+    poisson_ratio: float
+    wear_coefficient_mm3_per_Nm: float | None = None  # None: this material does not wear
+
+    @property
+    def wear_coefficient_mm3_per_Nmm(self) -> float:
+        """k_w in mm^3/(N mm), the unit that multiplies N/mm * mm sliding."""
+        if self.wear_coefficient_mm3_per_Nm is None:
+            raise InputError(f"material {self.name!r} has no wear_coefficient_mm3_per_Nm; "
+                             f"set it under [materials.{self.name}]")
+        return self.wear_coefficient_mm3_per_Nm / 1000.0
+
+
+# Built-in library. Elastic constants are typical unfilled grades at room temperature
+# (manufacturers' data sheets); POM's values and wear coefficient are those of the seed
+# paper's Table 1 (VDI 2736 value for POM against steel). A wear coefficient is given
+# only where a source states it: set it in the case for the others.
+BUILTIN_MATERIALS: Mapping[str, Material] = {
+    "POM": Material("POM", 2600.0, 0.386, 3.4e-6),
+    "PA66": Material("PA66", 1800.0, 0.39, None),
+    "PEEK": Material("PEEK", 3700.0, 0.40, None),
+    "steel": Material("steel", 210000.0, 0.28, None),
+}
+
+
+@dataclass(frozen=True)
+class MeshSettings:
+    """How the pair is meshed: fine only on the active flanks, coarse elsewhere."""
+
+    contact_size_mm: float = 0.05
+    global_size_mm: float = 1.0
+    order: int = 2  # 1: linear, 2: quadratic elements
+    element: str = "quad"  # "quad" (recombined, a few triangles remain) or "tri"
+    pinion_teeth: int = 3
+    gear_teeth: int = 3
+    rim_depth_modules: float = 3.0  # rim (shaft connection) this many modules below root
+    active_margin_mm: float = 0.3  # fine band reaches this far beyond the path of contact
+    fine_depth_mm: float = 0.3  # depth below the flank kept at the contact size
+    grading: float = 0.3  # size growth per unit distance beyond the fine depth
+
+
+@dataclass(frozen=True)
+class Case:
+    """A complete, checked case."""
+
+    name: str
+    source: Path | None
+    pair: PairSpec
+    face_width_mm: float
+    pinion_material: Material
+    gear_material: Material
+    torque_Nm: float
+    cycles: int
+    mesh: MeshSettings
+
+    @property
+    def torque_Nmm(self) -> float:
+        return self.torque_Nm * 1000.0
+
+
+# --------------------------------------------------------------------------------------
+# Schema: per section, key -> (checker, required, default). Checkers return the value or
+# raise ValueError with the allowed range.
+# --------------------------------------------------------------------------------------
+
+Checker = Callable[[Any], Any]
+
+
+def _number(lo: float | None = None, hi: float | None = None, *, lo_open: bool = False,
+            unit: str = "") -> Checker:
+    def check(v: Any) -> float:
+        if isinstance(v, bool) or not isinstance(v, int | float):
+            raise ValueError(f"must be a number{(' in ' + unit) if unit else ''}, "
+                             f"got {type(v).__name__} {v!r}")
+        v = float(v)
+        if not math.isfinite(v):
+            raise ValueError("must be finite")
+        if lo is not None and (v <= lo if lo_open else v < lo):
+            raise ValueError(f"must be {'>' if lo_open else '>='} {lo:g}, got {v:g}")
+        if hi is not None and v > hi:
+            raise ValueError(f"must be <= {hi:g}, got {v:g}")
+        return v
+    return check
+
+
+def _integer(lo: int, hi: int | None = None) -> Checker:
+    def check(v: Any) -> int:
+        if isinstance(v, bool) or not isinstance(v, int):
+            raise ValueError(f"must be a whole number, got {type(v).__name__} {v!r}")
+        if v < lo or (hi is not None and v > hi):
+            raise ValueError(f"must be between {lo} and {hi}" if hi is not None
+                             else f"must be >= {lo}, got {v}")
+        return v
+    return check
+
+
+def _string(choices: tuple[str, ...] | None = None) -> Checker:
+    def check(v: Any) -> str:
+        if not isinstance(v, str) or not v.strip():
+            raise ValueError(f"must be a non-empty string, got {v!r}")
+        if choices is not None and v not in choices:
+            raise ValueError(f"must be one of {', '.join(choices)}; got {v!r}")
+        return v
+    return check
+
+
+def _helix(v: Any) -> float:
+    v = _number(unit="degrees")(v)
+    if v != 0.0:
+        raise ValueError(f"only spur gears (0) are supported, got {v:g}")
+    return v
+
+
+_REQUIRED = object()
+
+SCHEMA: dict[str, dict[str, tuple[Checker, Any]]] = {
+    "pair": {
+        "module_mm": (_number(0.0, 100.0, lo_open=True, unit="mm"), _REQUIRED),
+        "pressure_angle_deg": (_number(10.0, 35.0, unit="degrees"), 20.0),
+        "helix_angle_deg": (_helix, 0.0),
+        "face_width_mm": (_number(0.0, lo_open=True, unit="mm"), _REQUIRED),
+        "center_distance_mm": (_number(0.0, lo_open=True, unit="mm"), None),
+    },
+    "pinion": {
+        "teeth": (_integer(5, 1000), _REQUIRED),
+        "profile_shift": (_number(-1.5, 1.5), 0.0),
+        "tooth_thinning_mm": (_number(0.0, unit="mm"), 0.0),
+        "material": (_string(), _REQUIRED),
+    },
+    "load": {
+        "torque_Nm": (_number(0.0, lo_open=True, unit="N m"), _REQUIRED),
+        "cycles": (_integer(1), _REQUIRED),
+    },
+    "rack": {
+        "addendum_coefficient": (_number(0.5, 1.5), 1.0),
+        "dedendum_coefficient": (_number(0.6, 2.0), 1.25),
+        "root_radius_coefficient": (_number(0.0, 0.6), 0.38),
+    },
+    "mesh": {
+        "contact_size_mm": (_number(0.0, lo_open=True, unit="mm"), 0.05),
+        "global_size_mm": (_number(0.0, lo_open=True, unit="mm"), 1.0),
+        "order": (_integer(1, 2), 2),
+        "element": (_string(("quad", "tri")), "quad"),
+        "pinion_teeth": (_integer(1, 9), 3),
+        "gear_teeth": (_integer(1, 9), 3),
+        "rim_depth_modules": (_number(0.5, 50.0), 3.0),
+        "active_margin_mm": (_number(0.0, unit="mm"), 0.3),
+        "fine_depth_mm": (_number(0.0, unit="mm"), 0.3),
+        "grading": (_number(0.05, 2.0), 0.3),
+    },
+    "material": {
+        "youngs_modulus_MPa": (_number(0.0, lo_open=True, unit="MPa"), _REQUIRED),
+        "poisson_ratio": (_number(0.0, 0.499), _REQUIRED),
+        "wear_coefficient_mm3_per_Nm": (_number(0.0, lo_open=True, unit="mm^3/(N m)"), None),
+    },
+}
+SCHEMA["gear"] = SCHEMA["pinion"]
+TOP_LEVEL = ("name", "pair", "pinion", "gear", "load", "rack", "mesh", "materials")
+REQUIRED_SECTIONS = ("pair", "pinion", "gear", "load")
+
+
+def _fail(where: str, key: str, message: str) -> InputError:
+    return InputError(f"{where}: {key} {message}")
+
+
+def _section(where: str, prefix: str, table: Any, schema: Mapping[str, tuple[Checker, Any]],
+             *, partial: bool = False) -> dict[str, Any]:
+    if not isinstance(table, dict):
+        raise _fail(where, f"[{prefix}]", "must be a table")
+    unknown = sorted(set(table) - set(schema))
+    if unknown:
+        raise _fail(where, f"{prefix}.{unknown[0]}",
+                    f"is not a known key; allowed: {', '.join(schema)}")
+    out: dict[str, Any] = {}
+    for key, (check, default) in schema.items():
+        if key in table:
+            try:
+                out[key] = check(table[key])
+            except ValueError as err:
+                raise _fail(where, f"{prefix}.{key}", str(err)) from None
+        elif default is _REQUIRED and not partial:
+            raise _fail(where, f"{prefix}.{key}", "is missing (required)")
+        elif default is not _REQUIRED:
+            out[key] = default
+    return out
+
+
+def _materials(where: str, table: Any) -> dict[str, Material]:
+    library = dict(BUILTIN_MATERIALS)
+    if table is None:
+        return library
+    if not isinstance(table, dict):
+        raise _fail(where, "[materials]", "must be a table of [materials.NAME] tables")
+    for name, props in table.items():
+        base = library.get(name)
+        values = _section(where, f"materials.{name}", props, SCHEMA["material"],
+                          partial=base is not None)
+        if base is not None:
+            given = {k: v for k, v in values.items() if k in props}
+            library[name] = Material(name, given.get("youngs_modulus_MPa",
+                                                     base.youngs_modulus_MPa),
+                                     given.get("poisson_ratio", base.poisson_ratio),
+                                     given.get("wear_coefficient_mm3_per_Nm",
+                                               base.wear_coefficient_mm3_per_Nm))
+        else:
+            library[name] = Material(name, **values)
+    return library
+
+
+def parse_case(data: Mapping[str, Any], where: str = "case") -> Case:
+    """Check a case given as a mapping (as tomllib returns it) and build the Case."""
+    unknown = sorted(set(data) - set(TOP_LEVEL))
+    if unknown:
+        raise _fail(where, unknown[0], f"is not a known key or section; allowed: "
+                    f"{', '.join(TOP_LEVEL)}")
+    for sec in REQUIRED_SECTIONS:
+        if sec not in data:
+            raise _fail(where, f"[{sec}]", "section is missing (required)")
+    if "name" not in data:
+        raise _fail(where, "name", "is missing (required)")
+    try:
+        name = _string()(data["name"])
+    except ValueError as err:
+        raise _fail(where, "name", str(err)) from None
+    pair = _section(where, "pair", data["pair"], SCHEMA["pair"])
+    pin = _section(where, "pinion", data["pinion"], SCHEMA["pinion"])
+    gear = _section(where, "gear", data["gear"], SCHEMA["gear"])
+    load = _section(where, "load", data["load"], SCHEMA["load"])
+    rack = _section(where, "rack", data.get("rack", {}), SCHEMA["rack"])
+    mesh = _section(where, "mesh", data.get("mesh", {}), SCHEMA["mesh"])
+    if mesh["contact_size_mm"] > mesh["global_size_mm"]:
+        raise _fail(where, "mesh.contact_size_mm",
+                    f"({mesh['contact_size_mm']:g}) must not exceed mesh.global_size_mm "
+                    f"({mesh['global_size_mm']:g})")
+    library = _materials(where, data.get("materials"))
+    chosen = {}
+    for role, spec in (("pinion", pin), ("gear", gear)):
+        if spec["material"] not in library:
+            raise _fail(where, f"{role}.material", f"= {spec['material']!r} is not known; "
+                        f"built in: {', '.join(BUILTIN_MATERIALS)}, or define "
+                        f"[materials.{spec['material']}]")
+        chosen[role] = library[spec["material"]]
+    if chosen["pinion"].wear_coefficient_mm3_per_Nm is None:
+        raise _fail(where, f"materials.{chosen['pinion'].name}.wear_coefficient_mm3_per_Nm",
+                    "is needed: the pinion is the gear whose wear is computed")
+    pair_spec = PairSpec(
+        module_mm=pair["module_mm"],
+        pressure_angle_deg=pair["pressure_angle_deg"],
+        pinion=GearSpec(pin["teeth"], pin["profile_shift"], pin["tooth_thinning_mm"]),
+        gear=GearSpec(gear["teeth"], gear["profile_shift"], gear["tooth_thinning_mm"]),
+        rack=BasicRack(rack["addendum_coefficient"], rack["dedendum_coefficient"],
+                       rack["root_radius_coefficient"]),
+        center_distance_mm=pair["center_distance_mm"],
+    )
+    return Case(
+        name=name, source=None, pair=pair_spec, face_width_mm=pair["face_width_mm"],
+        pinion_material=chosen["pinion"], gear_material=chosen["gear"],
+        torque_Nm=load["torque_Nm"], cycles=load["cycles"], mesh=MeshSettings(**mesh),
+    )
+
+
+def load_case(path: str | Path) -> Case:
+    """Read and check a TOML case file."""
+    p = Path(path)
+    if not p.is_file():
+        raise InputError(f"case file {p}: not found (give the path of a .toml case, e.g. "
+                         "cases/seed_pom_steel.toml)")
+    try:
+        with p.open("rb") as fh:
+            data = tomllib.load(fh)
+    except tomllib.TOMLDecodeError as err:
+        raise InputError(f"case file {p}: not valid TOML ({err})") from None
+    except (OSError, UnicodeDecodeError) as err:
+        raise InputError(f"case file {p}: cannot be read ({err})") from None
+    case = parse_case(data, where=str(p))
+    return Case(**{**case.__dict__, "source": p})
