@@ -1,0 +1,83 @@
+"""CalculiX input decks rendered from the Jinja templates in ``templates/``.
+
+The templates hold the deck's text; this module only prepares plain values for them
+(rows of numbers, set names, step data), so a deck can be read and checked as CalculiX
+input without reading Python.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Iterable
+from importlib import resources
+from pathlib import Path
+
+import jinja2
+
+from . import __version__
+from .mesh import GearMesh, PairMesh
+
+# Plane-strain CalculiX element for each mesh element type (quadratic quads with
+# reduced integration, as usual for contact with quadratic elements in CalculiX).
+PLANE_STRAIN_TYPES = {"tri3": "CPE3", "tri6": "CPE6", "quad4": "CPE4", "quad8": "CPE8R"}
+
+
+def template_environment() -> jinja2.Environment:
+    """Jinja environment over the installed templates (works from a wheel too)."""
+    folder = resources.files("gearwear_ccx.templates")
+    return jinja2.Environment(
+        loader=jinja2.FileSystemLoader(str(folder)),
+        undefined=jinja2.StrictUndefined,
+        keep_trailing_newline=True,
+        autoescape=False,
+    )
+
+
+def _id_lines(ids: Iterable[int], per_line: int = 16) -> list[str]:
+    """Comma-separated id lines without a trailing comma (ccx misreads one)."""
+    arr = [str(int(i)) for i in ids]
+    return [", ".join(arr[i:i + per_line]) for i in range(0, len(arr), per_line)]
+
+
+def _gear_context(gm: GearMesh, element_types: dict[str, str]) -> dict:
+    nodes = [(int(n), float(x), float(y))
+             for n, (x, y) in zip(gm.node_ids, gm.coordinates, strict=True)]
+    blocks = []
+    for tname in sorted(gm.elements):
+        conn = gm.elements[tname]
+        ids = gm.element_ids[tname]
+        rows = [[int(e), *map(int, row)] for e, row in zip(ids, conn, strict=True)]
+        blocks.append({"ccx_type": element_types[tname], "rows": rows})
+    node_sets = [(gm.set_name(k), _id_lines(v)) for k, v in sorted(gm.node_sets.items())
+                 if k != "ALL"]
+    surfaces = [(gm.set_name(k) + "_S", [(int(e), int(f)) for e, f in v])
+                for k, v in sorted(gm.surfaces.items())]
+    return {"name": gm.name, "nodes": nodes, "blocks": blocks, "node_sets": node_sets,
+            "surfaces": surfaces}
+
+
+def render_mesh(pair_mesh: PairMesh, case_name: str,
+                element_types: dict[str, str] | None = None) -> str:
+    """The mesh part of a deck: nodes, elements, sets and surfaces of both gears."""
+    types = element_types or PLANE_STRAIN_TYPES
+    env = template_environment()
+    return env.get_template("mesh.inp.j2").render(
+        version=__version__, case_name=case_name, counts=pair_mesh.counts(),
+        roll_rad=pair_mesh.pinion_roll_rad,
+        gears=[_gear_context(gm, types) for gm in pair_mesh.gears],
+    )
+
+
+def write_mesh_inp(pair_mesh: PairMesh, case_name: str, path: str | Path) -> Path:
+    path = Path(path)
+    path.write_text(render_mesh(pair_mesh, case_name))
+    return path
+
+
+def surface_name(gm: GearMesh, key: str) -> str:
+    """Name of an element-face surface in the decks (sets and surfaces kept apart)."""
+    return gm.set_name(key) + "_S"
+
+
+__all__ = ["PLANE_STRAIN_TYPES", "render_mesh", "surface_name", "template_environment",
+           "write_mesh_inp"]
+

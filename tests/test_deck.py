@@ -1,0 +1,94 @@
+"""Deck rendering from the Jinja templates: golden text, ccx acceptance of the mesh."""
+
+import shutil
+import subprocess
+from pathlib import Path
+
+import numpy as np
+import pytest
+from _paths import DATA
+
+from gearwear_ccx.case import MeshSettings
+from gearwear_ccx.deck import render_mesh, template_environment
+from gearwear_ccx.mesh import GearMesh, PairMesh
+
+GOLDEN = DATA / "golden"
+
+
+def _tiny_pair() -> PairMesh:
+    """Two unit squares side by side, one quad8 each, with sets and surfaces."""
+    def square(name, x0, first_node, first_elem):
+        corners = np.array([[0, 0], [1, 0], [1, 1], [0, 1]], dtype=float)
+        mids = (corners + np.roll(corners, -1, axis=0)) / 2
+        xy = np.vstack([corners, mids]) + [x0, 0.0]
+        ids = np.arange(first_node, first_node + 8)
+        return GearMesh(
+            name=name, center=(x0, -5.0), rotation_rad=0.0, node_ids=ids, coordinates=xy,
+            elements={"quad8": ids[None, :]},
+            element_ids={"quad8": np.array([first_elem])},
+            node_sets={"ALL": ids, "FLANKS": ids[[1, 2, 5]], "RIM": ids[[0, 1, 4]]},
+            surfaces={"FLANKS": np.array([[first_elem, 2]])},
+        )
+    return PairMesh(pinion=square("PINION", 0.0, 1, 1), gear=square("GEAR", 1.5, 9, 2),
+                    settings=MeshSettings(), pinion_roll_rad=0.0, mesh_time_s=0.0)
+
+
+def test_mesh_deck_matches_golden():
+    text = render_mesh(_tiny_pair(), "tiny")
+    golden = (GOLDEN / "mesh_tiny.inp").read_text()
+    text = text.replace(text.splitlines()[0], golden.splitlines()[0])  # version line
+    assert text == golden
+
+
+def test_no_trailing_commas_in_data_lines():
+    """ccx misreads element lines that end in a comma (NOTES.md)."""
+    for line in render_mesh(_tiny_pair(), "tiny").splitlines():
+        assert not line.rstrip().endswith(",")
+
+
+def test_templates_are_found_from_the_installed_package():
+    env = template_environment()
+    assert "mesh.inp.j2" in env.list_templates()
+    assert Path(env.loader.searchpath[0], "mesh.inp.j2").is_file()
+
+
+@pytest.mark.ccx
+def test_ccx_accepts_the_mesh_and_reproduces_a_rigid_rotation(tmp_path, seed_case):
+    """Rim nodes turned rigidly by 1 mrad: every node must follow (zero strain), which
+    fails if an element is inverted or a node is shared wrongly."""
+    from gearwear_ccx.deck import write_mesh_inp
+    from gearwear_ccx.mesh import mesh_pair
+
+    if shutil.which("ccx") is None:
+        pytest.fail("ccx is not installed: apt-get install calculix-ccx")
+    ms = MeshSettings(contact_size_mm=0.2, global_size_mm=1.5, pinion_teeth=1, gear_teeth=1)
+    pm = mesh_pair(seed_case, settings=ms)
+    write_mesh_inp(pm, seed_case.name, tmp_path / "mesh.inp")
+    theta = 1e-3
+    rim = pm.pinion.node_sets["RIM"]
+    xy = pm.pinion.coordinates[np.searchsorted(pm.pinion.node_ids, rim)]
+    lines = ["*INCLUDE, INPUT=mesh.inp", "*MATERIAL, NAME=POM", "*ELASTIC", "2600., 0.386",
+             "*SOLID SECTION, ELSET=PINION_ALL, MATERIAL=POM", "1.",
+             "*SOLID SECTION, ELSET=GEAR_ALL, MATERIAL=POM", "1.",
+             "*BOUNDARY", "GEAR_RIM, 1, 2, 0.", "*STEP", "*STATIC", "*BOUNDARY"]
+    for n, (x, y) in zip(rim, xy, strict=True):
+        lines.append(f"{n}, 1, 1, {-theta * y:.12e}")
+        lines.append(f"{n}, 2, 2, {theta * x:.12e}")
+    lines += ["*NODE PRINT, NSET=NALL", "U", "*END STEP", ""]
+    (tmp_path / "rot.inp").write_text("\n".join(lines))
+    proc = subprocess.run(["ccx", "-i", "rot"], cwd=tmp_path, capture_output=True, text=True,
+                          timeout=300)
+    assert proc.returncode == 0 and "Job finished" in proc.stdout, proc.stdout[-2000:]
+    assert "jacobian" not in proc.stdout.lower()
+    values = {}
+    for line in (tmp_path / "rot.dat").read_text().splitlines():
+        parts = line.split()
+        if len(parts) == 4 and parts[0].isdigit():
+            values[int(parts[0])] = (float(parts[1]), float(parts[2]))
+    ids = pm.pinion.node_ids
+    u = np.array([values[int(n)] for n in ids])
+    x, y = pm.pinion.coordinates.T
+    expected = np.column_stack([-theta * y, theta * x])
+    # the .dat prints about 6 significant digits
+    assert np.max(np.abs(u - expected)) < 1e-5 * np.max(np.abs(expected))
+    assert len(values) == pm.counts()["nodes"]

@@ -1,0 +1,126 @@
+"""gmsh meshes: counts, sets, geometry fidelity, element orientation, local refinement."""
+
+import math
+
+import numpy as np
+import pytest
+
+from gearwear_ccx.case import MeshSettings
+from gearwear_ccx.geometry import pair_geometry
+from gearwear_ccx.mesh import FACE_CORNERS, mesh_pair, to_meshio
+
+
+@pytest.fixture(scope="module")
+def seed_mesh():
+    from _paths import CASES
+
+    from gearwear_ccx.case import load_case
+
+    case = load_case(CASES / "seed_pom_steel.toml")
+    return case, pair_geometry(case.pair), mesh_pair(case)
+
+
+def _coords(gm, ids):
+    return gm.coordinates[np.searchsorted(gm.node_ids, ids)]
+
+
+def test_counts_and_unique_ids(seed_mesh):
+    _, _, pm = seed_mesh
+    c = pm.counts()
+    assert 3000 < c["pinion_elements"] < 6000 and 3000 < c["gear_elements"] < 6000
+    assert c["nodes"] == pm.pinion.n_nodes + pm.gear.n_nodes
+    all_nodes = np.concatenate([gm.node_ids for gm in pm.gears])
+    assert np.array_equal(all_nodes, np.arange(1, len(all_nodes) + 1))
+    all_elems = np.concatenate([ids for gm in pm.gears for ids in gm.element_ids.values()])
+    assert np.array_equal(np.sort(all_elems), np.arange(1, len(all_elems) + 1))
+    assert set(pm.pinion.elements) <= {"quad8", "tri6"}
+
+
+def test_elements_are_counter_clockwise(seed_mesh):
+    _, _, pm = seed_mesh
+    for gm in pm.gears:
+        for tname, conn in gm.elements.items():
+            nc = 3 if tname.startswith("tri") else 4
+            xy = gm.coordinates[conn[:, :nc] - gm.node_ids[0]]
+            x, y = xy[..., 0], xy[..., 1]
+            area2 = np.sum(x * np.roll(y, -1, axis=1) - np.roll(x, -1, axis=1) * y, axis=1)
+            assert np.all(area2 > 0)
+
+
+def test_flank_nodes_lie_on_the_involute(seed_mesh):
+    """Flank nodes (corner and mid-side) sit on the exact involute of their gear."""
+    _, geo, pm = seed_mesh
+    for gm, gear in ((pm.pinion, geo.pinion), (pm.gear, geo.gear)):
+        xy = _coords(gm, gm.node_sets["FLANKS"]) - np.asarray(gm.center)
+        r = np.hypot(xy[:, 0], xy[:, 1])
+        theta = np.arctan2(xy[:, 1], xy[:, 0])
+        alpha_r = np.arccos(gear.base_radius_mm / r)
+        theta0 = theta + np.tan(alpha_r) - alpha_r  # base-circle start of the involute
+        pitch = 2 * math.pi / gear.teeth
+        # the flanks start whole angular pitches apart (wrapped: the gear sits near +-pi);
+        # gmsh's splines through the exact points stay within 20 nm of the involute
+        dev = ((theta0 - theta0[0] + pitch / 2) % pitch - pitch / 2) * gear.base_radius_mm
+        assert np.max(np.abs(dev)) < 2e-5
+
+
+def test_fine_on_active_flanks_coarse_elsewhere(seed_mesh):
+    _, _, pm = seed_mesh
+    ms = pm.settings
+    for gm in pm.gears:
+        for key, expect in (("FLANKS", ms.contact_size_mm),):
+            faces = gm.surfaces[key]
+            lengths = []
+            index = {int(e): (t, i) for t, ids in gm.element_ids.items()
+                     for i, e in enumerate(ids)}
+            for eid, face in faces:
+                t, i = index[int(eid)]
+                nc = 3 if t.startswith("tri") else 4
+                a, b = FACE_CORNERS[nc][face - 1]
+                row = gm.elements[t][i]
+                pa, pb = _coords(gm, [row[a]])[0], _coords(gm, [row[b]])[0]
+                lengths.append(np.hypot(*(pa - pb)))
+            assert np.median(lengths) == pytest.approx(expect, rel=0.25)
+        rim = _coords(gm, gm.node_sets["RIM"])
+        rim_edge = np.median(np.hypot(*np.diff(rim[np.argsort(np.arctan2(
+            rim[:, 1] - gm.center[1], rim[:, 0] - gm.center[0]))], axis=0).T))
+        # quadratic: corner and mid-side nodes alternate along the rim
+        assert 2 * rim_edge == pytest.approx(ms.global_size_mm, rel=0.3)
+
+
+def test_surfaces_match_node_sets(seed_mesh):
+    _, _, pm = seed_mesh
+    for gm in pm.gears:
+        index = {int(e): (t, i) for t, ids in gm.element_ids.items() for i, e in enumerate(ids)}
+        for key, faces in gm.surfaces.items():
+            nodes = set(gm.node_sets[key].tolist())
+            assert len(faces) > 0
+            for eid, face in faces:
+                t, i = index[int(eid)]
+                nc = 3 if t.startswith("tri") else 4
+                a, b = FACE_CORNERS[nc][face - 1]
+                row = gm.elements[t][i]
+                assert int(row[a]) in nodes and int(row[b]) in nodes
+                assert int(row[nc + face - 1]) in nodes  # mid-side node of that face
+
+
+def test_reference_flanks_touch_at_the_pitch_point(seed_mesh):
+    _, geo, pm = seed_mesh
+    c = np.array([geo.working_radius_pinion_mm, 0.0])
+    for gm in pm.gears:
+        xy = _coords(gm, gm.node_sets["FLANK_0"])
+        assert np.min(np.hypot(*(xy - c).T)) < 0.6 * pm.settings.contact_size_mm
+
+
+def test_linear_triangles_option():
+    from _paths import CASES
+
+    from gearwear_ccx.case import load_case
+
+    case = load_case(CASES / "pom_steel_shifted_20x45.toml")
+    ms = MeshSettings(contact_size_mm=0.1, global_size_mm=0.8, order=1, element="tri",
+                      pinion_teeth=1, gear_teeth=2)
+    pm = mesh_pair(case, settings=ms)
+    assert set(pm.pinion.elements) == {"tri3"} and set(pm.gear.elements) == {"tri3"}
+    assert "FLANK_0" in pm.pinion.node_sets and "FLANK_P1" in pm.gear.node_sets
+    m = to_meshio(pm)
+    assert m.points.shape[0] == pm.counts()["nodes"]
