@@ -1,0 +1,175 @@
+"""The ``gearwear`` command line: batch-friendly, one-line errors, exit 0 only on success."""
+
+from __future__ import annotations
+
+import json
+import math
+import os
+import sys
+from pathlib import Path
+
+import click
+
+from . import __version__
+from .case import Case, load_case
+from .errors import GearwearError, InputError
+from .geometry import PairGeometry, pair_geometry
+
+
+def _fail(err: GearwearError) -> None:
+    click.echo(f"gearwear: error: {err}", err=True)
+    sys.exit(err.exit_status)
+
+
+def _load(case_path: str) -> tuple[Case, PairGeometry]:
+    case = load_case(case_path)
+    return case, pair_geometry(case.pair)
+
+
+def prepare_output_dir(path: str | Path) -> Path:
+    """Create the output folder or say why it cannot be used."""
+    out = Path(path)
+    if out.exists() and not out.is_dir():
+        raise InputError(f"--out {out}: is a file, not a folder; give a folder path")
+    try:
+        out.mkdir(parents=True, exist_ok=True)
+    except OSError as err:
+        raise InputError(f"--out {out}: cannot create the folder ({err.strerror})") from None
+    if not os.access(out, os.W_OK | os.X_OK):
+        raise InputError(f"--out {out}: no write permission; choose another folder")
+    return out
+
+
+def _summary_lines(case: Case, geo: PairGeometry) -> list[str]:
+    p1, p2 = geo.pinion, geo.gear
+    loa = geo.line_of_action
+    lines = [
+        f"case {case.name}: m = {case.pair.module_mm:g} mm, z = {p1.teeth}/{p2.teeth}, "
+        f"x = {p1.profile_shift:g}/{p2.profile_shift:g}, b = {case.face_width_mm:g} mm",
+        f"center distance {geo.center_distance_mm:.4f} mm, working pressure angle "
+        f"{math.degrees(geo.working_pressure_angle_rad):.4f} deg, contact ratio "
+        f"{geo.contact_ratio:.4f}",
+        f"pinion: r_b {p1.base_radius_mm:.4f}, r_w {geo.working_radius_pinion_mm:.4f}, "
+        f"r_a {p1.tip_radius_mm:.4f}, r_f {p1.root_radius_mm:.4f}, r_form "
+        f"{p1.form_radius_mm:.4f} mm, s_a {p1.tip_thickness_mm:.4f} mm",
+        f"gear:   r_b {p2.base_radius_mm:.4f}, r_w {geo.working_radius_gear_mm:.4f}, "
+        f"r_a {p2.tip_radius_mm:.4f}, r_f {p2.root_radius_mm:.4f}, r_form "
+        f"{p2.form_radius_mm:.4f} mm, s_a {p2.tip_thickness_mm:.4f} mm",
+        "path of contact (g from T1, mm): " + ", ".join(
+            f"{k} {v:.4f}" for k, v in loa.as_dict().items()),
+    ]
+    lines += [f"warning: {w}" for w in geo.warnings]
+    return lines
+
+
+@click.group(context_settings={"help_option_names": ["-h", "--help"]})
+@click.version_option(__version__, prog_name="gearwear")
+def main() -> None:
+    """Wear of polymer spur gears with CalculiX, compared with VDI 2736."""
+
+
+@main.command()
+@click.argument("case_path", metavar="CASE", type=click.Path(dir_okay=False))
+@click.option("--json", "as_json", is_flag=True, help="Print the derived geometry as JSON.")
+def geometry(case_path: str, as_json: bool) -> None:
+    """Print the pair's derived geometry: radii, path of contact A..E, contact ratio."""
+    try:
+        case, geo = _load(case_path)
+    except GearwearError as err:
+        _fail(err)
+    if as_json:
+        data = {
+            "case": case.name,
+            "center_distance_mm": geo.center_distance_mm,
+            "working_pressure_angle_deg": math.degrees(geo.working_pressure_angle_rad),
+            "contact_ratio": geo.contact_ratio,
+            "line_of_action_mm": geo.line_of_action.as_dict(),
+            "pinion": {k: v for k, v in geo.pinion.__dict__.items() if k != "rack"},
+            "gear": {k: v for k, v in geo.gear.__dict__.items() if k != "rack"},
+            "warnings": list(geo.warnings),
+        }
+        click.echo(json.dumps(data, indent=2))
+    else:
+        for line in _summary_lines(case, geo):
+            click.echo(line)
+
+
+@main.command()
+@click.argument("case_path", metavar="CASE", type=click.Path(dir_okay=False))
+@click.option("--csv", "csv_path", type=click.Path(dir_okay=False),
+              help="Write one row per point along the path of contact.")
+@click.option("--points", default=201, show_default=True, type=click.IntRange(5, 100000),
+              help="Number of points from A to E (B, C, D are added).")
+@click.option("--plot", "plot_path", type=click.Path(dir_okay=False),
+              help="Write a PNG of the wear along the path of contact.")
+def vdi(case_path: str, csv_path: str | None, points: int, plot_path: str | None) -> None:
+    """VDI 2736 local wear along the pinion flank and the mean wear W_m."""
+    from .vdi2736 import vdi_wear
+
+    try:
+        case, geo = _load(case_path)
+        res = vdi_wear(case, points, geo)
+        prof = res.profile
+        if csv_path:
+            prepare_output_dir(Path(csv_path).resolve().parent)
+            prof.to_csv(csv_path, index=False, float_format="%.9g")
+        if plot_path:
+            from .plots import plot_vdi_wear
+
+            prepare_output_dir(Path(plot_path).resolve().parent)
+            plot_vdi_wear(res, geo, plot_path, title=f"{case.name}: VDI 2736 wear")
+    except GearwearError as err:
+        _fail(err)
+    loa = geo.line_of_action
+    at = {k: float(res.wear_at_g(v)[()]) for k, v in
+          (("A", loa.g_A_mm), ("C", loa.g_C_mm), ("E", loa.g_E_mm))}
+    click.echo(f"{case.name}: F_n = {res.normal_force_N:.2f} N, b = {res.face_width_mm:g} mm, "
+               f"N_L = {res.cycles:,}, k_w = {case.pinion_material.wear_coefficient_mm3_per_Nm:g}"
+               " mm^3/(N m)")
+    click.echo(f"path of contact A..E: g = {loa.g_A_mm:.4f} .. {loa.g_E_mm:.4f} mm "
+               f"(C at {loa.g_C_mm:.4f} mm), pinion radius {geo.pinion_radius_at(loa.g_A_mm):.4f}"
+               f" .. {geo.pinion_radius_at(loa.g_E_mm):.4f} mm")
+    click.echo("local wear (one pair, eq. 7): " + ", ".join(
+        f"{k} {v:.5f} mm" for k, v in at.items()))
+    click.echo(f"mean wear W_m = {res.mean_wear_mm:.5f} mm (H_V = {res.tooth_loss_degree:.5f}, "
+               f"l_Fl = {res.flank_length_mm:.4f} mm)")
+    if csv_path:
+        click.echo(f"wrote {csv_path} ({len(prof)} rows)")
+
+
+@main.command()
+@click.argument("case_path", metavar="CASE", type=click.Path(dir_okay=False))
+@click.option("--out", "out_dir", required=True, type=click.Path(),
+              help="Folder for mesh.inp, mesh.vtu and mesh.png.")
+@click.option("--roll", "roll_rad", default=0.0, show_default=True, type=float,
+              help="Pinion roll angle in rad (0: reference flanks touch at the pitch point).")
+@click.option("--no-plot", is_flag=True, help="Skip the PNG picture.")
+def mesh(case_path: str, out_dir: str, roll_rad: float, no_plot: bool) -> None:
+    """Mesh both gear sectors with gmsh; write CalculiX .inp, .vtu and a picture."""
+    from .deck import write_mesh_inp
+    from .mesh import mesh_pair, write_vtu
+
+    try:
+        case, geo = _load(case_path)
+        out = prepare_output_dir(out_dir)
+        pm = mesh_pair(case, roll_rad, geo)
+        write_mesh_inp(pm, case.name, out / "mesh.inp")
+        write_vtu(pm, out / "mesh.vtu")
+        if not no_plot:
+            from .plots import plot_pair_mesh
+
+            plot_pair_mesh(pm, geo, out / "mesh.png", title=f"{case.name}: mesh")
+    except GearwearError as err:
+        _fail(err)
+    c = pm.counts()
+    click.echo(f"{case.name}: meshed in {pm.mesh_time_s:.2f} s: {c['elements']} elements, "
+               f"{c['nodes']} nodes (pinion {c['pinion_elements']} / {c['pinion_nodes']}, "
+               f"gear {c['gear_elements']} / {c['gear_nodes']})")
+    for note in pm.notes:
+        click.echo(f"note: {note}")
+    click.echo(f"wrote {out / 'mesh.inp'}, {out / 'mesh.vtu'}"
+               + ("" if no_plot else f", {out / 'mesh.png'}"))
+
+
+if __name__ == "__main__":  # pragma: no cover
+    main()

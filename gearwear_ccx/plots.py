@@ -1,0 +1,104 @@
+"""PNG pictures of meshes and wear profiles (matplotlib, no screen needed)."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import matplotlib
+
+matplotlib.use("Agg")  # batch runs and CI have no display
+
+import matplotlib.pyplot as plt  # noqa: E402
+import numpy as np  # noqa: E402
+from matplotlib.collections import LineCollection  # noqa: E402
+
+from .geometry import PairGeometry  # noqa: E402
+from .mesh import GearMesh, PairMesh  # noqa: E402
+from .vdi2736 import VdiResult  # noqa: E402
+
+_EDGES = {3: [(0, 1), (1, 2), (2, 0)], 4: [(0, 1), (1, 2), (2, 3), (3, 0)]}
+
+
+def _element_segments(gm: GearMesh) -> np.ndarray:
+    """Element edges as straight segments through the mid-side nodes where present."""
+    segs = []
+    index = {int(n): i for i, n in enumerate(gm.node_ids)}
+    xy = gm.coordinates
+    for tname, conn in gm.elements.items():
+        nc = 3 if tname.startswith("tri") else 4
+        local = np.vectorize(index.__getitem__)(conn)
+        for k, (a, b) in enumerate(_EDGES[nc]):
+            if conn.shape[1] > nc:
+                m = nc + k
+                segs.append(np.stack([xy[local[:, a]], xy[local[:, m]]], axis=1))
+                segs.append(np.stack([xy[local[:, m]], xy[local[:, b]]], axis=1))
+            else:
+                segs.append(np.stack([xy[local[:, a]], xy[local[:, b]]], axis=1))
+    return np.concatenate(segs, axis=0)
+
+
+def plot_pair_mesh(pair_mesh: PairMesh, geo: PairGeometry, path: str | Path,
+                   title: str = "") -> Path:
+    """Both gear sectors in mesh; right panel zooms on the contact with the fine band."""
+    path = Path(path)
+    fig, axes = plt.subplots(1, 2, figsize=(14, 6.5))
+    colors = {"PINION": "tab:gray", "GEAR": "tab:green"}
+    loa = geo.line_of_action
+    pts = geo.point_on_line_of_action(
+        [loa.g_A_mm, loa.g_B_mm, loa.g_C_mm, loa.g_D_mm, loa.g_E_mm])
+    for ax in axes:
+        for gm in pair_mesh.gears:
+            ax.add_collection(LineCollection(_element_segments(gm), colors=colors[gm.name],
+                                             linewidths=0.25))
+            flank = gm.node_sets["FLANKS"]
+            idx = np.searchsorted(gm.node_ids, flank)
+            ax.plot(gm.coordinates[idx, 0], gm.coordinates[idx, 1], ".", ms=1.0,
+                    color="tab:red")
+        ax.plot(pts[[0, -1], 0], pts[[0, -1], 1], "-", color="tab:blue", lw=0.8)
+        for label, p in zip("ABCDE", pts, strict=True):
+            ax.plot(*p, "o", color="tab:blue", ms=3)
+            ax.annotate(label, p, textcoords="offset points", xytext=(4, -10), fontsize=9,
+                        color="tab:blue")
+        ax.set_aspect("equal")
+        ax.set_xlabel("x / mm")
+        ax.set_ylabel("y / mm")
+    allxy = np.vstack([gm.coordinates for gm in pair_mesh.gears])
+    axes[0].set_xlim(allxy[:, 0].min() - 1, allxy[:, 0].max() + 1)
+    axes[0].set_ylim(allxy[:, 1].min() - 1, allxy[:, 1].max() + 1)
+    c = pts[2]
+    half = max(2.5 * geo.pinion.module_mm, 0.6 * (loa.g_E_mm - loa.g_A_mm))
+    axes[1].set_xlim(c[0] - half, c[0] + half)
+    axes[1].set_ylim(c[1] - half, c[1] + half)
+    counts = pair_mesh.counts()
+    axes[0].set_title(title or "gear pair mesh")
+    axes[1].set_title(f"contact zone: {counts['elements']} elements, {counts['nodes']} "
+                      f"nodes; fine {pair_mesh.settings.contact_size_mm:g} mm on the "
+                      "active flanks (red)", fontsize=9)
+    fig.tight_layout()
+    fig.savefig(path, dpi=150)
+    plt.close(fig)
+    return path
+
+
+def plot_vdi_wear(result: VdiResult, geo: PairGeometry, path: str | Path,
+                  title: str = "") -> Path:
+    """VDI 2736 local wear along the path of contact (seed eq. 7) with rigid load sharing."""
+    path = Path(path)
+    prof = result.profile
+    fig, ax = plt.subplots(figsize=(8, 4.5))
+    ax.plot(prof["g_mm"], prof["wear_mm"] * 1000, label="VDI 2736 local wear, one pair (eq. 7)")
+    ax.plot(prof["g_mm"], prof["wear_shared_mm"] * 1000, "--",
+            label="with rigid load sharing")
+    ax.axhline(result.mean_wear_mm * 1000, color="k", lw=0.8, ls=":",
+               label=f"mean wear W_m = {result.mean_wear_mm * 1000:.1f} um")
+    for label, g in geo.line_of_action.as_dict().items():
+        ax.axvline(g, color="0.7", lw=0.6)
+        ax.text(g, ax.get_ylim()[1] * 0.97, label, ha="center", va="top", fontsize=9)
+    ax.set_xlabel("g: distance from T1 along the line of action / mm")
+    ax.set_ylabel("wear depth / um")
+    ax.set_title(title or f"VDI 2736 wear of the pinion after {result.cycles:,} cycles")
+    ax.legend(fontsize=8)
+    fig.tight_layout()
+    fig.savefig(path, dpi=150)
+    plt.close(fig)
+    return path
