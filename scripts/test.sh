@@ -1,0 +1,12 @@
+#!/usr/bin/env bash
+# The test command: set up (apt + .venv), lint, then every test, those running ccx too.
+set -euo pipefail
+cd "$(dirname "$0")/.."
+bash scripts/setup.sh
+echo "== ruff"
+.venv/bin/ruff check .
+echo "== hadolint (Dockerfile)"
+.venv/bin/hadolint Dockerfile
+echo "== pytest"
+# run the installed package: pytest from the venv, tests folder not a package
+.venv/bin/pytest -ra "$@"
