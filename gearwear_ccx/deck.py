@@ -7,7 +7,7 @@ input without reading Python.
 
 from __future__ import annotations
 
-from collections.abc import Iterable
+from collections.abc import Iterable, Sequence
 from importlib import resources
 from pathlib import Path
 
@@ -55,16 +55,24 @@ def _gear_context(gm: GearMesh, element_types: dict[str, str]) -> dict:
             "surfaces": surfaces}
 
 
+def render_gear_meshes(gears: Sequence[GearMesh], case_name: str, roll_rad: float = 0.0,
+                       element_types: dict[str, str] | None = None) -> str:
+    """Mesh part of a deck for the given gears: nodes, elements, sets and surfaces."""
+    types = element_types or PLANE_STRAIN_TYPES
+    env = template_environment()
+    counts = {"nodes": sum(gm.n_nodes for gm in gears),
+              "elements": sum(gm.n_elements for gm in gears)}
+    return env.get_template("mesh.inp.j2").render(
+        version=__version__, case_name=case_name, counts=counts, roll_rad=roll_rad,
+        gears=[_gear_context(gm, types) for gm in gears],
+    )
+
+
 def render_mesh(pair_mesh: PairMesh, case_name: str,
                 element_types: dict[str, str] | None = None) -> str:
     """The mesh part of a deck: nodes, elements, sets and surfaces of both gears."""
-    types = element_types or PLANE_STRAIN_TYPES
-    env = template_environment()
-    return env.get_template("mesh.inp.j2").render(
-        version=__version__, case_name=case_name, counts=pair_mesh.counts(),
-        roll_rad=pair_mesh.pinion_roll_rad,
-        gears=[_gear_context(gm, types) for gm in pair_mesh.gears],
-    )
+    return render_gear_meshes(pair_mesh.gears, case_name, pair_mesh.pinion_roll_rad,
+                              element_types)
 
 
 def write_mesh_inp(pair_mesh: PairMesh, case_name: str, path: str | Path) -> Path:
@@ -78,6 +86,6 @@ def surface_name(gm: GearMesh, key: str) -> str:
     return gm.set_name(key) + "_S"
 
 
-__all__ = ["PLANE_STRAIN_TYPES", "render_mesh", "surface_name", "template_environment",
-           "write_mesh_inp"]
+__all__ = ["PLANE_STRAIN_TYPES", "render_gear_meshes", "render_mesh", "surface_name",
+           "template_environment", "write_mesh_inp"]
 
