@@ -54,10 +54,10 @@ class MeshSettings:
 
     contact_size_mm: float = 0.05
     global_size_mm: float = 1.0
-    order: int = 2  # 1: linear, 2: quadratic elements
+    order: int = 1  # 1: linear (fastest at equal error, see benchmarks), 2: quadratic
     element: str = "quad"  # "quad" (recombined, a few triangles remain) or "tri"
-    pinion_teeth: int = 3
-    gear_teeth: int = 3
+    pinion_teeth: int = 1  # one tooth pair carries the load (seed's Model 1 set-up)
+    gear_teeth: int = 1
     rim_depth_modules: float = 3.0  # rim (shaft connection) this many modules below root
     active_margin_mm: float = 0.3  # fine band reaches this far beyond the path of contact
     fine_depth_mm: float = 0.3  # depth below the flank kept at the contact size
@@ -164,10 +164,10 @@ SCHEMA: dict[str, dict[str, tuple[Checker, Any]]] = {
     "mesh": {
         "contact_size_mm": (_number(0.0, lo_open=True, unit="mm"), 0.05),
         "global_size_mm": (_number(0.0, lo_open=True, unit="mm"), 1.0),
-        "order": (_integer(1, 2), 2),
+        "order": (_integer(1, 2), 1),
         "element": (_string(("quad", "tri")), "quad"),
-        "pinion_teeth": (_integer(1, 9), 3),
-        "gear_teeth": (_integer(1, 9), 3),
+        "pinion_teeth": (_integer(1, 9), 1),
+        "gear_teeth": (_integer(1, 9), 1),
         "rim_depth_modules": (_number(0.5, 50.0), 3.0),
         "active_margin_mm": (_number(0.0, unit="mm"), 0.3),
         "fine_depth_mm": (_number(0.0, unit="mm"), 0.3),

@@ -12,6 +12,7 @@ from importlib import resources
 from pathlib import Path
 
 import jinja2
+import numpy as np
 
 from . import __version__
 from .mesh import GearMesh, PairMesh
@@ -51,8 +52,11 @@ def _gear_context(gm: GearMesh, element_types: dict[str, str]) -> dict:
                  if k != "ALL"]
     surfaces = [(gm.set_name(k) + "_S", [(int(e), int(f)) for e, f in v])
                 for k, v in sorted(gm.surfaces.items())]
+    if not np.array_equal(gm.node_ids, np.arange(gm.node_ids[0], gm.node_ids[-1] + 1)):
+        raise ValueError(f"{gm.name} node ids are not contiguous")
     return {"name": gm.name, "nodes": nodes, "blocks": blocks, "node_sets": node_sets,
-            "surfaces": surfaces}
+            "surfaces": surfaces, "first_node": int(gm.node_ids[0]),
+            "last_node": int(gm.node_ids[-1])}
 
 
 def render_gear_meshes(gears: Sequence[GearMesh], case_name: str, roll_rad: float = 0.0,

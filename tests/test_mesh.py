@@ -17,7 +17,8 @@ def seed_mesh():
     from gearwear_ccx.case import load_case
 
     case = load_case(CASES / "seed_pom_steel.toml")
-    return case, pair_geometry(case.pair), mesh_pair(case)
+    settings = MeshSettings(order=2, pinion_teeth=3, gear_teeth=3)
+    return case, pair_geometry(case.pair), mesh_pair(case, settings=settings)
 
 
 def _coords(gm, ids):
@@ -109,6 +110,13 @@ def test_reference_flanks_touch_at_the_pitch_point(seed_mesh):
     for gm in pm.gears:
         xy = _coords(gm, gm.node_sets["FLANK_0"])
         assert np.min(np.hypot(*(xy - c).T)) < 0.6 * pm.settings.contact_size_mm
+
+
+def test_defaults_one_linear_tooth_pair(seed_case):
+    pm = mesh_pair(seed_case)
+    assert set(pm.pinion.elements) <= {"quad4", "tri3"}
+    assert set(pm.pinion.surfaces) == {"FLANKS", "FLANK_0", "TIPS", "CONTACT"}
+    assert pm.counts()["pinion_elements"] < 1500
 
 
 def test_linear_triangles_option():
