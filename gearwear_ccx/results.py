@@ -535,3 +535,66 @@ def read_dat_contact(path: str | Path) -> list[DatContactBlock]:
             f"no contact print in {path}: add *CONTACT PRINT with CDIS, CSTR to the step"
         )
     return blocks
+
+
+_DAT_NODE_HEADER = re.compile(
+    r"^\s*(?P<quantity>[a-z][a-z ]*?)\s*\((?P<columns>[^)]*)\)\s+for\s+set\s+(?P<set>\S+)"
+    r"\s+and\s+time\s+(?P<time>\S+)\s*$"
+)
+
+
+@dataclass(frozen=True)
+class DatNodeBlock:
+    """One ``*NODE PRINT`` table of the .dat: a quantity of a node set at one time."""
+
+    time: float
+    quantity: str  # e.g. "displacements", "forces"
+    set_name: str
+    components: tuple[str, ...]
+    node_ids: np.ndarray
+    values: np.ndarray  # (n_nodes, n_components)
+
+
+def read_dat_nodes(path: str | Path, set_name: str | None = None) -> list[DatNodeBlock]:
+    """Tables written by ``*NODE PRINT`` (e.g. ``displacements (vx,vy,vz) for set X and time
+    0.1E+01`` followed by ``node v1 v2 v3`` rows), in file order; optionally one set only."""
+    path = Path(path)
+    blocks: list[DatNodeBlock] = []
+    current: dict | None = None
+
+    def finish() -> None:
+        if current is None:
+            return
+        ids = np.asarray(current["ids"], dtype=np.int64)
+        vals = np.asarray(current["rows"], dtype=float).reshape(len(ids), -1)
+        if set_name is None or current["set"] == set_name.upper():
+            blocks.append(DatNodeBlock(current["time"], current["quantity"], current["set"],
+                                       current["components"], ids, vals))
+
+    with _open_checked(path, ".dat file") as fh:
+        for line in fh:
+            m = _DAT_NODE_HEADER.match(line)
+            if m:
+                finish()
+                current = {"time": _dat_float(m.group("time")),
+                           "quantity": m.group("quantity").strip(),
+                           "set": m.group("set").upper(),
+                           "components": tuple(c.strip() for c in m.group("columns").split(",")),
+                           "ids": [], "rows": []}
+                continue
+            if current is None:
+                continue
+            tokens = line.split()
+            if not tokens:
+                if current["ids"]:
+                    finish()
+                    current = None
+                continue
+            if not tokens[0].isdigit():
+                finish()
+                current = None
+                continue
+            current["ids"].append(int(tokens[0]))
+            current["rows"].append([_dat_float(t) for t in tokens[1:]])
+    finish()
+    return blocks
