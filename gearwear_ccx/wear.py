@@ -1,0 +1,249 @@
+"""Archard wear on the slave (pinion) surface from the contact solutions of one pass.
+
+Per slave node j: ``h_j = (k/H)_j * dN * integral p_j ds_j`` over the pass, with p the
+contact pressure and ds the sliding distance relative to the master surface. The
+sliding comes from the positions themselves: the deformed slave node, carried into the
+master's body frame, is projected onto the master surface; the change of that point's
+arc length between positions is the slide (rigid kinematics plus the elastic
+displacements, exact for a rigid master).
+
+Two quadratures of the integral over a pass solved at discrete positions:
+
+* ``"transport"`` (default): between two positions the pressure profile along the flank
+  is carried with the contact band (its centroid moves linearly) and blended from one
+  solution to the next, so a node that the band crosses between positions still gets
+  the pressure it saw. Accurate with positions a contact half-width apart.
+* ``"prepomax"``: PrePoMax's rule, ``p_j`` at the later position times the slide, counted
+  only when the node is in contact at both positions. Needs much finer positions.
+
+The wear displacement is ``-h_j n_j`` with n_j the average outward normal of the surface
+faces at node j; Laplacian smoothing passes replace a node's vector by the mean of its
+neighbours on the surface (seed eq. 6).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from .mesh import FACE_CORNERS, GearMesh
+
+QUADRATURES = ("transport", "prepomax")
+
+
+@dataclass(frozen=True)
+class SurfaceChain:
+    """Nodes of one connected piece of a gear's contact surface, ordered root to tip.
+
+    ``segments`` holds the index pairs (into ``node_ids``) of consecutive chain nodes.
+    """
+
+    node_ids: np.ndarray
+    segments: np.ndarray  # (m, 2) indices into node_ids, consecutive along the chain
+
+    def arc_length(self, coordinates: np.ndarray) -> np.ndarray:
+        """Arc length of each chain node from the first, for the given coordinates."""
+        d = np.hypot(*np.diff(coordinates, axis=0).T)
+        return np.concatenate([[0.0], np.cumsum(d)])
+
+
+def _node_index(gm: GearMesh) -> dict[int, int]:
+    return {int(n): i for i, n in enumerate(gm.node_ids)}
+
+
+def _face_nodes(gm: GearMesh, key: str) -> list[tuple[int, ...]]:
+    """Node ids along each face of surface ``key``: (a, b) or (a, mid, b)."""
+    where = {int(e): (t, i) for t, ids in gm.element_ids.items() for i, e in enumerate(ids)}
+    out = []
+    for eid, face in gm.surfaces[key]:
+        t, i = where[int(eid)]
+        row = gm.elements[t][i]
+        nc = 3 if t.startswith("tri") else 4
+        a, b = FACE_CORNERS[nc][int(face) - 1]
+        if len(row) > nc:
+            out.append((int(row[a]), int(row[nc + int(face) - 1]), int(row[b])))
+        else:
+            out.append((int(row[a]), int(row[b])))
+    return out
+
+
+def surface_chains(gm: GearMesh, key: str = "CONTACT") -> list[SurfaceChain]:
+    """Connected pieces of a surface (one per tooth), each ordered from the root side."""
+    adjacency: dict[int, set[int]] = {}
+    for nodes in _face_nodes(gm, key):
+        for a, b in zip(nodes[:-1], nodes[1:], strict=True):
+            adjacency.setdefault(a, set()).add(b)
+            adjacency.setdefault(b, set()).add(a)
+    index = _node_index(gm)
+    seen: set[int] = set()
+    chains = []
+    center = np.asarray(gm.center)
+    for start in sorted(adjacency):
+        if start in seen:
+            continue
+        component = []
+        stack = [start]
+        while stack:
+            n = stack.pop()
+            if n in seen:
+                continue
+            seen.add(n)
+            component.append(n)
+            stack.extend(adjacency[n] - seen)
+        ends = [n for n in component if len(adjacency[n]) == 1]
+        if len(ends) != 2:
+            raise ValueError(f"surface {key} of {gm.name} is not a simple open chain")
+        radius = {n: float(np.hypot(*(gm.coordinates[index[n]] - center))) for n in ends}
+        first = min(ends, key=radius.__getitem__)
+        order = [first]
+        prev = None
+        while len(order) < len(component):
+            nxt = [m for m in adjacency[order[-1]] if m != prev]
+            prev = order[-1]
+            order.append(nxt[0])
+        ids = np.asarray(order, dtype=np.int64)
+        segs = np.column_stack([np.arange(len(ids) - 1), np.arange(1, len(ids))])
+        chains.append(SurfaceChain(node_ids=ids, segments=segs))
+    return chains
+
+
+def outward_normals(gm: GearMesh, chain: SurfaceChain, coordinates: np.ndarray) -> np.ndarray:
+    """Average outward unit normal at each chain node (faces of CCW elements).
+
+    ``coordinates`` are the chain nodes' current positions (same order as the chain).
+    """
+    xy = coordinates
+    seg = xy[chain.segments[:, 1]] - xy[chain.segments[:, 0]]
+    seg_normal = np.column_stack([seg[:, 1], -seg[:, 0]])
+    seg_normal /= np.linalg.norm(seg_normal, axis=1)[:, None]
+    seg_normal *= _chain_orientation(gm, chain)
+    n = np.zeros_like(xy)
+    for k, (a, b) in enumerate(chain.segments):
+        n[a] += seg_normal[k]
+        n[b] += seg_normal[k]
+    return n / np.linalg.norm(n, axis=1)[:, None]
+
+
+def _chain_orientation(gm: GearMesh, chain: SurfaceChain) -> float:
+    """+1 if the chain runs along its elements' counter-clockwise boundary, else -1.
+
+    For a CCW element the outward normal of an edge traversed a->b is (dy, -dx); the chain
+    may run either way, so its first segment is looked up among the directed element edges.
+    """
+    a_id, b_id = (int(v) for v in chain.node_ids[chain.segments[0]])
+    for t, conn in gm.elements.items():
+        nc = 3 if t.startswith("tri") else 4
+        for row in conn:
+            if a_id not in row or b_id not in row:
+                continue
+            ring = [int(v) for v in row[:nc]]
+            if len(row) > nc:  # corner, mid-side, corner, ... around the element
+                ring = [int(v) for pair in zip(row[:nc], row[nc:], strict=True) for v in pair]
+            ia, ib = ring.index(a_id), ring.index(b_id)
+            if (ia + 1) % len(ring) == ib:
+                return 1.0
+            if (ib + 1) % len(ring) == ia:
+                return -1.0
+    raise ValueError("the chain's first segment is not an element edge")
+
+
+def smooth(values: np.ndarray, chain: SurfaceChain, passes: int) -> np.ndarray:
+    """Laplacian smoothing along the chain: each pass, a node takes its neighbours' mean."""
+    out = np.array(values, dtype=float, copy=True)
+    n = len(chain.node_ids)
+    for _ in range(passes):
+        acc = np.zeros_like(out)
+        count = np.zeros(n)
+        for a, b in chain.segments:
+            acc[a] += out[b]
+            acc[b] += out[a]
+            count[a] += 1
+            count[b] += 1
+        out = acc / count[:, None] if out.ndim == 2 else acc / count
+    return out
+
+
+def project_on_polyline(points: np.ndarray, polyline: np.ndarray,
+                        arc_reference: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Nearest point of each point on a polyline: (arc coordinate, distance).
+
+    The arc coordinate uses ``arc_reference`` (the undeformed arc length of the
+    polyline's vertices), so a deformed polyline maps back to material coordinates.
+    """
+    a = polyline[:-1]
+    ab = polyline[1:] - a
+    ab2 = np.einsum("ij,ij->i", ab, ab)
+    rel = points[:, None, :] - a[None, :, :]
+    t = np.clip(np.einsum("pij,ij->pi", rel, ab) / ab2[None, :], 0.0, 1.0)
+    proj = a[None] + t[..., None] * ab[None]
+    dist = np.linalg.norm(points[:, None, :] - proj, axis=2)
+    k = np.argmin(dist, axis=1)
+    rows = np.arange(len(points))
+    seg_len_ref = np.diff(arc_reference)
+    xi = arc_reference[k] + t[rows, k] * seg_len_ref[k]
+    return xi, dist[rows, k]
+
+
+@dataclass(frozen=True)
+class PassField:
+    """Contact results of one pass for the nodes of one slave chain.
+
+    ``pressure`` (n_positions, n_nodes) MPa; ``master_coordinate`` (n_positions, n_nodes)
+    mm: arc coordinate of each slave node's projection on the master surface;
+    ``roll_rad`` (n_positions,).
+    """
+
+    s_mm: np.ndarray  # slave arc coordinate of the chain nodes (body frame)
+    roll_rad: np.ndarray
+    pressure: np.ndarray
+    master_coordinate: np.ndarray
+
+
+def _centroid(s: np.ndarray, p: np.ndarray) -> float | None:
+    w = np.trapezoid(p, s) if hasattr(np, "trapezoid") else np.trapz(p, s)
+    if w <= 0.0:
+        return None
+    ps = np.trapezoid(p * s, s) if hasattr(np, "trapezoid") else np.trapz(p * s, s)
+    return float(ps / w)
+
+
+def pressure_slide_integral(field: PassField, quadrature: str = "transport",
+                            substeps: int = 24) -> tuple[np.ndarray, np.ndarray]:
+    """Integral of p ds over the pass per node (N/mm), and the slide in contact (mm)."""
+    if quadrature not in QUADRATURES:
+        raise ValueError(f"quadrature must be one of {QUADRATURES}, got {quadrature!r}")
+    s = field.s_mm
+    p = field.pressure
+    xi = field.master_coordinate
+    n_pos, n_nodes = p.shape
+    total = np.zeros(n_nodes)
+    slide = np.zeros(n_nodes)
+    t = (np.arange(substeps) + 0.5) / substeps
+    for k in range(n_pos - 1):
+        ds = np.abs(xi[k + 1] - xi[k])
+        if quadrature == "prepomax":
+            both = (p[k] > 0.0) & (p[k + 1] > 0.0)
+            total += np.where(both, p[k + 1] * ds, 0.0)
+            slide += np.where(both, ds, 0.0)
+            continue
+        c0, c1 = _centroid(s, p[k]), _centroid(s, p[k + 1])
+        shift = 0.0 if c0 is None or c1 is None else c1 - c0
+        mean_p = np.zeros(n_nodes)
+        in_contact = np.zeros(n_nodes)
+        for tm in t:
+            p_a = np.interp(s - tm * shift, s, p[k], left=0.0, right=0.0)
+            p_b = np.interp(s + (1.0 - tm) * shift, s, p[k + 1], left=0.0, right=0.0)
+            pt = (1.0 - tm) * p_a + tm * p_b
+            mean_p += pt
+            in_contact += pt > 0.0
+        mean_p /= substeps
+        total += mean_p * ds
+        slide += in_contact / substeps * ds
+    return total, slide
+
+
+def archard_depth(pressure_slide_N_per_mm: np.ndarray, wear_coefficient_mm3_per_Nmm: float,
+                  cycles: float) -> np.ndarray:
+    """Wear depth (mm) over ``cycles`` passes with the same p-ds integral."""
+    return wear_coefficient_mm3_per_Nmm * cycles * pressure_slide_N_per_mm
