@@ -65,6 +65,19 @@ class MeshSettings:
 
 
 @dataclass(frozen=True)
+class WearSettings:
+    """How the wear loop runs (defaults: the seed's Model 1 and Model 2)."""
+
+    cycle_increments: tuple[int, ...] = ()  # empty: (N, N/10) - Model 1 and Model 2
+    smoothing_passes: int = 1
+    band_step_fraction: float = 0.75  # positions: band moves this many half-widths
+    quadrature: str = "transport"  # or "prepomax"
+    rigid_master: str = "auto"  # "auto": rigid if E_gear >= 20 E_pinion; "yes" / "no"
+    contact_stiffness_N_per_mm3: float = 1.0e5  # linear pressure-overclosure slope (seed)
+    rigid_modulus_ratio: float = 20.0
+
+
+@dataclass(frozen=True)
 class Case:
     """A complete, checked case."""
 
@@ -77,10 +90,26 @@ class Case:
     torque_Nm: float
     cycles: int
     mesh: MeshSettings
+    wear: WearSettings = WearSettings()
 
     @property
     def torque_Nmm(self) -> float:
         return self.torque_Nm * 1000.0
+
+    def cycle_increments(self) -> tuple[int, ...]:
+        """The dN of each model to run: as set, else the seed's Model 1 and Model 2."""
+        if self.wear.cycle_increments:
+            return self.wear.cycle_increments
+        if self.cycles % 10 == 0 and self.cycles >= 10:
+            return (self.cycles, self.cycles // 10)
+        return (self.cycles,)
+
+    def master_is_rigid(self) -> bool:
+        """Whether the gear (master) is modelled as rigid (see WearSettings.rigid_master)."""
+        if self.wear.rigid_master == "auto":
+            ratio = self.gear_material.youngs_modulus_MPa / self.pinion_material.youngs_modulus_MPa
+            return ratio >= self.wear.rigid_modulus_ratio
+        return self.wear.rigid_master == "yes"
 
 
 # --------------------------------------------------------------------------------------
@@ -129,6 +158,23 @@ def _string(choices: tuple[str, ...] | None = None) -> Checker:
     return check
 
 
+def _int_list(v: Any) -> tuple[int, ...]:
+    if not isinstance(v, list) or not v:
+        raise ValueError(f"must be a non-empty list of whole numbers, got {v!r}")
+    out = []
+    for item in v:
+        if isinstance(item, bool) or not isinstance(item, int) or item < 1:
+            raise ValueError(f"must hold whole numbers >= 1, got {item!r}")
+        out.append(item)
+    return tuple(out)
+
+
+def _rigid(v: Any) -> str:
+    if isinstance(v, bool):
+        return "yes" if v else "no"
+    return _string(("auto", "yes", "no"))(v)
+
+
 def _helix(v: Any) -> float:
     v = _number(unit="degrees")(v)
     if v != 0.0:
@@ -173,6 +219,15 @@ SCHEMA: dict[str, dict[str, tuple[Checker, Any]]] = {
         "fine_depth_mm": (_number(0.0, unit="mm"), 0.3),
         "grading": (_number(0.05, 2.0), 0.3),
     },
+    "wear": {
+        "cycle_increments": (_int_list, ()),
+        "smoothing_passes": (_integer(0, 1000), 1),
+        "band_step_fraction": (_number(0.05, 4.0), 0.75),
+        "quadrature": (_string(("transport", "prepomax")), "transport"),
+        "rigid_master": (_rigid, "auto"),
+        "contact_stiffness_N_per_mm3": (_number(0.0, lo_open=True, unit="N/mm^3"), 1.0e5),
+        "rigid_modulus_ratio": (_number(1.0), 20.0),
+    },
     "material": {
         "youngs_modulus_MPa": (_number(0.0, lo_open=True, unit="MPa"), _REQUIRED),
         "poisson_ratio": (_number(0.0, 0.499), _REQUIRED),
@@ -180,7 +235,7 @@ SCHEMA: dict[str, dict[str, tuple[Checker, Any]]] = {
     },
 }
 SCHEMA["gear"] = SCHEMA["pinion"]
-TOP_LEVEL = ("name", "pair", "pinion", "gear", "load", "rack", "mesh", "materials")
+TOP_LEVEL = ("name", "pair", "pinion", "gear", "load", "rack", "mesh", "wear", "materials")
 REQUIRED_SECTIONS = ("pair", "pinion", "gear", "load")
 
 
@@ -257,6 +312,12 @@ def parse_case(data: Mapping[str, Any], where: str = "case") -> Case:
         raise _fail(where, "mesh.contact_size_mm",
                     f"({mesh['contact_size_mm']:g}) must not exceed mesh.global_size_mm "
                     f"({mesh['global_size_mm']:g})")
+    wear = _section(where, "wear", data.get("wear", {}), SCHEMA["wear"])
+    for dn in wear["cycle_increments"]:
+        if load["cycles"] % dn:
+            raise _fail(where, "wear.cycle_increments",
+                        f"contains {dn}, which does not divide load.cycles = {load['cycles']}: "
+                        "use a divisor of the cycles (a fixed cycle increment)")
     library = _materials(where, data.get("materials"))
     chosen = {}
     for role, spec in (("pinion", pin), ("gear", gear)):
@@ -281,6 +342,7 @@ def parse_case(data: Mapping[str, Any], where: str = "case") -> Case:
         name=name, source=None, pair=pair_spec, face_width_mm=pair["face_width_mm"],
         pinion_material=chosen["pinion"], gear_material=chosen["gear"],
         torque_Nm=load["torque_Nm"], cycles=load["cycles"], mesh=MeshSettings(**mesh),
+        wear=WearSettings(**wear),
     )
 
 
