@@ -8,6 +8,7 @@ input without reading Python.
 from __future__ import annotations
 
 from collections.abc import Iterable, Sequence
+from dataclasses import dataclass
 from importlib import resources
 from pathlib import Path
 
@@ -15,6 +16,7 @@ import jinja2
 import numpy as np
 
 from . import __version__
+from .case import Material
 from .mesh import GearMesh, PairMesh
 
 # Plane-strain CalculiX element for each mesh element type (quadratic quads with
@@ -90,6 +92,56 @@ def surface_name(gm: GearMesh, key: str) -> str:
     return gm.set_name(key) + "_S"
 
 
-__all__ = ["PLANE_STRAIN_TYPES", "render_gear_meshes", "render_mesh", "surface_name",
-           "template_environment", "write_mesh_inp"]
+__all__ = ["PLANE_STRAIN_TYPES", "PositionDeck", "render_gear_meshes", "render_mesh",
+           "render_position_deck", "surface_name", "template_environment", "write_mesh_inp"]
 
+
+
+@dataclass(frozen=True)
+class PositionDeck:
+    """What one contact-position deck needs besides the mesh (see contact_position.inp.j2)."""
+
+    case_name: str
+    position: int
+    roll_rad: float
+    g_mm: float
+    mesh_file: str
+    rotation_node: int
+    pinion_center: tuple[float, float]
+    driven_nodes: list[tuple[int, float, float]]  # node, x - x_c, y - y_c
+    pinion_material: Material
+    gear_material: Material
+    rigid_master: bool
+    torque_Nmm_per_mm: float
+    initial_angle_rad: float
+    contact_stiffness_N_per_mm3: float
+    increment: float = 1.0
+    max_increments: int = 100
+
+
+def render_position_deck(spec: PositionDeck) -> str:
+    """Deck of one mesh position: contact initialisation by a prescribed pinion angle, then
+    the torque with the angle released. The gear is held: all its nodes when rigid, its
+    rim and sector sides when elastic."""
+    mats = {m.name: m for m in (spec.pinion_material, spec.gear_material)}
+    held = ["GEAR_NODES"] if spec.rigid_master else ["GEAR_RIM", "GEAR_SIDES"]
+    output = "PINION_CONTACT" if spec.rigid_master else "CONTACT_NODES"
+    return template_environment().get_template("contact_position.inp.j2").render(
+        version=__version__, case_name=spec.case_name, position=spec.position,
+        roll_rad=spec.roll_rad, g_mm=spec.g_mm, mesh_file=spec.mesh_file,
+        rotation_node=spec.rotation_node, pinion_center=spec.pinion_center,
+        materials=[{"name": _material_name(m), "youngs_modulus_MPa": m.youngs_modulus_MPa,
+                    "poisson_ratio": m.poisson_ratio} for m in mats.values()],
+        pinion_material=_material_name(spec.pinion_material),
+        gear_material=_material_name(spec.gear_material),
+        driven_nodes=spec.driven_nodes, held_sets=held, output_nodes=output,
+        rigid_master=spec.rigid_master, torque_Nmm_per_mm=spec.torque_Nmm_per_mm,
+        initial_angle_rad=spec.initial_angle_rad,
+        contact_stiffness_N_per_mm3=spec.contact_stiffness_N_per_mm3,
+        increment=spec.increment, max_increments=spec.max_increments,
+    )
+
+
+def _material_name(m: Material) -> str:
+    """CalculiX material names: letters, digits, underscores (upper-cased by ccx)."""
+    return "MAT_" + "".join(c if c.isalnum() else "_" for c in m.name).upper()
