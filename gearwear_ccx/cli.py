@@ -171,5 +171,66 @@ def mesh(case_path: str, out_dir: str, roll_rad: float, no_plot: bool) -> None:
                + ("" if no_plot else f", {out / 'mesh.png'}"))
 
 
+def _parse_dn(values: tuple[str, ...], case: Case) -> tuple[int, ...]:
+    """--dN values: whole numbers or N/k (a k-th of the case's cycles)."""
+    out = []
+    for v in values:
+        text = v.replace("_", "").strip()
+        try:
+            dn = case.cycles // int(text[2:]) if text.upper().startswith("N/") else int(
+                float(text))
+        except ValueError:
+            raise InputError(f"--dN {v!r}: give a whole number of cycles or N/k") from None
+        if dn < 1 or case.cycles % dn:
+            raise InputError(f"--dN {v}: the cycle increment must divide the case's cycles "
+                             f"({case.cycles:,}); e.g. {case.cycles // 10:,} (N/10)")
+        out.append(dn)
+    return tuple(out)
+
+
+@main.command()
+@click.argument("case_path", metavar="CASE", type=click.Path(dir_okay=False))
+@click.option("--out", "out_dir", required=True, type=click.Path(),
+              help="Run folder; one sub-folder per cycle increment.")
+@click.option("--dN", "dn_values", multiple=True,
+              help="Cycle increment (repeatable; a number or N/k). Default: the case's "
+                   "[wear] cycle_increments, else N and N/10 (the seed's Models 1 and 2).")
+@click.option("--jobs", default=2, show_default=True, type=click.IntRange(1, 256),
+              help="ccx processes running positions in parallel.")
+@click.option("--threads", default=1, show_default=True, type=click.IntRange(1, 256),
+              help="Threads per ccx process.")
+@click.option("--ccx", "ccx_path", type=click.Path(dir_okay=False),
+              help="The ccx executable (default: GEARWEAR_CCX, then PATH).")
+@click.option("--keep-work", is_flag=True, help="Keep every ccx deck and result file.")
+@click.option("--quiet", is_flag=True, help="Print only the final summary.")
+def run(case_path: str, out_dir: str, dn_values: tuple[str, ...], jobs: int, threads: int,
+        ccx_path: str | None, keep_work: bool, quiet: bool) -> None:
+    """Wear of the pinion flank over the case's load cycles with CalculiX, against VDI 2736."""
+    from .pipeline import RunOptions, run_wear
+    from .plots import plot_run
+    from .solver import find_ccx
+
+    progress = None if quiet else (lambda line: click.echo(line))
+    try:
+        case, _ = _load(case_path)
+        out = prepare_output_dir(out_dir)
+        ccx = find_ccx(ccx_path, os.environ)
+        increments = _parse_dn(dn_values, case) if dn_values else case.cycle_increments()
+        summaries = []
+        for dn in increments:
+            sub = prepare_output_dir(out / f"dN_{dn}")
+            summaries.append(run_wear(case, RunOptions(cycle_increment=dn, jobs=jobs,
+                                                       threads=threads, keep_work=keep_work),
+                                      sub, ccx, progress))
+        plot_run(case, out, [out / f"dN_{dn}" for dn in increments])
+    except GearwearError as err:
+        _fail(err)
+    for s in summaries:
+        click.echo(f"{case.name} dN = {s.cycle_increment:,}: {s.n_cycles} cycles, "
+                   f"{s.ccx_runs} ccx runs, {s.runtime_s:.1f} s; relative L2 error vs VDI 2736 "
+                   f"in the band {s.error_vs_vdi['relative_l2_band'] * 100:.1f} %")
+    click.echo(f"results in {out}")
+
+
 if __name__ == "__main__":  # pragma: no cover
     main()

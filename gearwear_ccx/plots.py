@@ -102,3 +102,69 @@ def plot_vdi_wear(result: VdiResult, geo: PairGeometry, path: str | Path,
     fig.savefig(path, dpi=150)
     plt.close(fig)
     return path
+
+
+def plot_run(case, out_dir: str | Path, model_dirs: list[Path]) -> list[Path]:
+    """Seed Figs. 10, 11 and 8: wear along the flank FE against VDI, with and without
+    smoothing, and the worn against the original tooth (scaled)."""
+    import pandas as pd
+
+    out_dir = Path(out_dir)
+    written = []
+    profiles = {d.name: pd.read_csv(d / "wear.csv") for d in model_dirs
+                if (d / "wear.csv").is_file()}
+    if not profiles:
+        return written
+    fig, ax = plt.subplots(figsize=(8, 4.5))
+    first = next(iter(profiles.values()))
+    flank = first[np.isfinite(first["vdi_wear_mm"])].sort_values("g_mm")
+    ax.plot(flank["g_mm"], flank["vdi_wear_mm"] * 1e3, "k--", label="VDI 2736 (eq. 7)")
+    for name, prof in profiles.items():
+        p = prof[np.isfinite(prof["vdi_wear_mm"])].sort_values("g_mm")
+        ax.plot(p["g_mm"], p["wear_mm"] * 1e3, label=f"FE, {name.replace('_', ' = ')}")
+    ax.set_xlabel("g: distance from T1 along the line of action / mm")
+    ax.set_ylabel("wear depth / um")
+    ax.set_title(f"{case.name}: wear after {case.cycles:,} cycles, FE against VDI 2736")
+    ax.legend(fontsize=8)
+    fig.tight_layout()
+    path = out_dir / "wear_vs_vdi.png"
+    fig.savefig(path, dpi=150)
+    plt.close(fig)
+    written.append(path)
+
+    fig, ax = plt.subplots(figsize=(8, 4.5))
+    for name, prof in profiles.items():
+        p = prof[np.isfinite(prof["vdi_wear_mm"])].sort_values("g_mm")
+        line, = ax.plot(p["g_mm"], p["wear_mm"] * 1e3, label=f"{name}: smoothed (applied)")
+        ax.plot(p["g_mm"], p["wear_raw_mm"] * 1e3, ":", color=line.get_color(),
+                label=f"{name}: without smoothing")
+    ax.set_xlabel("g / mm")
+    ax.set_ylabel("wear depth / um")
+    ax.set_title("with and without smoothing")
+    ax.legend(fontsize=8)
+    fig.tight_layout()
+    path = out_dir / "smoothing.png"
+    fig.savefig(path, dpi=150)
+    plt.close(fig)
+    written.append(path)
+
+    for d in model_dirs:
+        prof = profiles.get(d.name)
+        if prof is None:
+            continue
+        p = prof.sort_values(["chain", "arc_length_mm"])
+        wear = p["wear_mm"].to_numpy()
+        scale = max(1.0, round(0.5 / max(float(np.max(wear)), 1e-12)))  # largest as ~0.5 mm
+        fig, ax = plt.subplots(figsize=(6, 6))
+        ax.plot(p["x_mm"], p["y_mm"], "k-", lw=0.8, label="original")
+        ax.plot(p["x_mm"] + scale * p["wear_x_mm"], p["y_mm"] + scale * p["wear_y_mm"], "r-",
+                lw=0.8, label=f"worn, wear scaled x {scale:.0f}")
+        ax.set_aspect("equal")
+        ax.legend(fontsize=8)
+        ax.set_title(f"{d.name}: worn against original flank")
+        fig.tight_layout()
+        path = d / "worn_tooth.png"
+        fig.savefig(path, dpi=150)
+        plt.close(fig)
+        written.append(path)
+    return written

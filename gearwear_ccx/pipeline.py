@@ -1,0 +1,530 @@
+"""The wear loop: N/dN cycles of (contact pass, Archard wear, smoothing, BDM mesh update).
+
+One pass of a tooth pair through mesh is solved as a series of independent mesh
+positions: both meshes are turned rigidly in Python to the position's roll angle and
+CalculiX solves the small-strain contact problem there (2D plane strain; the pinion's rim
+and sector sides turn with a rotation dof through linear MPCs, which works in 2D where
+``*RIGID BODY`` does not). Positions are spaced so that the contact band moves a set
+fraction of its Hertz half-width from one to the next, and run in parallel processes.
+The sliding between positions comes from the positions themselves (see wear.py).
+
+Everything a cycle produces is written to the run folder before the next cycle starts.
+"""
+
+from __future__ import annotations
+
+import json
+import math
+import shutil
+import time
+from collections.abc import Callable
+from concurrent.futures import ThreadPoolExecutor
+from dataclasses import asdict, dataclass, field, replace
+from pathlib import Path
+
+import numpy as np
+import pandas as pd
+
+from . import __version__
+from .bdm import bdm_ccx, check_mesh_valid, min_scaled_jacobian, move_mesh
+from .case import Case
+from .deck import PositionDeck, render_gear_meshes, render_position_deck
+from .errors import SolverError
+from .geometry import PairGeometry, pair_geometry
+from .mesh import GearMesh, PairMesh, mesh_pair
+from .results import read_dat_nodes, read_frd
+from .solver import CcxInfo, SolverDivergence, run_ccx
+from .vdi2736 import VdiResult, vdi_wear
+from .wear import (
+    PassField,
+    SurfaceChain,
+    archard_depth,
+    outward_normals,
+    pressure_slide_integral,
+    project_on_polyline,
+    smooth,
+    surface_chains,
+)
+
+Progress = Callable[[str], None]
+
+
+@dataclass(frozen=True)
+class RunOptions:
+    """Settings of one wear run that are not part of the case."""
+
+    cycle_increment: int
+    jobs: int = 2  # ccx processes in parallel (positions are independent)
+    threads: int = 1  # threads per ccx process
+    keep_work: bool = False  # keep every position's deck and results
+    retry_divergence: bool = True
+
+
+@dataclass(frozen=True)
+class Position:
+    index: int
+    g_mm: float
+    roll_rad: float
+
+
+@dataclass(frozen=True)
+class PositionResult:
+    """Contact solution of one position, reduced to what the wear needs."""
+
+    position: Position
+    angle_rad: float  # elastic rotation of the pinion under the torque
+    pressure: dict[int, float]  # CPRESS at pinion contact nodes
+    slave_displacement: dict[int, tuple[float, float]]
+    master_displacement: dict[int, tuple[float, float]]
+    iterations: int
+    wall_s: float
+    retried: bool
+
+
+@dataclass
+class CycleRecord:
+    cycle: int
+    cycles_done: int
+    positions: int
+    ccx_runs: int
+    ccx_wall_s: float
+    iterations: int
+    max_wear_mm: float
+    max_wear_raw_mm: float
+    min_scaled_jacobian: float
+    mean_angle_mrad: float
+    wall_s: float
+    error_vs_vdi: float = float("nan")
+
+
+@dataclass
+class RunSummary:
+    case: str
+    version: str
+    cycle_increment: int
+    cycles: int
+    n_cycles: int
+    rigid_master: bool
+    runtime_s: float
+    ccx_runs: int
+    counts: dict[str, int]
+    settings: dict
+    error_vs_vdi: dict[str, float] = field(default_factory=dict)
+    notes: list[str] = field(default_factory=list)
+
+
+# --------------------------------------------------------------------------------------
+# positions
+# --------------------------------------------------------------------------------------
+
+def hertz_half_width_mm(case: Case, geo: PairGeometry, g_mm: float) -> float:
+    """Hertz half-width of the line contact at g for the full normal force (plane strain)."""
+    loa = geo.line_of_action
+    rho1, rho2 = g_mm, loa.length_T1T2_mm - g_mm
+    r_eff = rho1 * rho2 / (rho1 + rho2)
+    e1, e2 = case.pinion_material, case.gear_material
+    inv_e = ((1 - e1.poisson_ratio**2) / e1.youngs_modulus_MPa
+             + (1 - e2.poisson_ratio**2) / e2.youngs_modulus_MPa)
+    f_per_b = case.torque_Nmm / geo.pinion.base_radius_mm / case.face_width_mm
+    return math.sqrt(4.0 * f_per_b * r_eff * inv_e / math.pi)
+
+
+def pass_positions(case: Case, geo: PairGeometry) -> list[Position]:
+    """Roll positions from A to E, the band moving ``band_step_fraction`` half-widths each.
+
+    The band travels along the pinion flank by g per radian of roll; the step uses the
+    larger of the Hertz half-width and the contact element size, so a band narrower than
+    an element is still sampled at every node.
+    """
+    loa = geo.line_of_action
+    frac = case.wear.band_step_fraction
+    h = case.mesh.contact_size_mm
+    gs = [loa.g_A_mm]
+    while gs[-1] < loa.g_E_mm:
+        g = gs[-1]
+        step_flank = frac * max(hertz_half_width_mm(case, geo, g), h)
+        dphi = step_flank / g
+        gs.append(min(g + geo.pinion.base_radius_mm * dphi, loa.g_E_mm))
+    return [Position(i, float(g), geo.pinion_roll_for_g(float(g))) for i, g in enumerate(gs)]
+
+
+def _rotate_about(xy: np.ndarray, angle: float, center: tuple[float, float]) -> np.ndarray:
+    c, s = math.cos(angle), math.sin(angle)
+    rel = xy - np.asarray(center)
+    return np.column_stack([c * rel[:, 0] - s * rel[:, 1],
+                            s * rel[:, 0] + c * rel[:, 1]]) + np.asarray(center)
+
+
+def initial_angle_guess(case: Case, geo: PairGeometry) -> float:
+    """Rough pinion rotation under the torque, only to start the contact step.
+
+    From a mesh stiffness of 14 N/(mm um) for steel pairs (ISO 6336 order of magnitude),
+    scaled by the pair's mean modulus; the solved angles replace it after the first batch.
+    """
+    e1 = case.pinion_material.youngs_modulus_MPa
+    e2 = case.gear_material.youngs_modulus_MPa
+    c_prime = 14.0e3 * (2.0 / (1.0 / e1 + 1.0 / e2)) / 210000.0  # N/mm per mm
+    f_per_b = case.torque_Nmm / geo.pinion.base_radius_mm / case.face_width_mm
+    return 2.0 * f_per_b / c_prime / geo.pinion.base_radius_mm
+
+
+# --------------------------------------------------------------------------------------
+# one pass
+# --------------------------------------------------------------------------------------
+
+@dataclass(frozen=True)
+class _Scene:
+    """What stays fixed during a run: geometry, meshes at roll 0, chains, sets."""
+
+    case: Case
+    geo: PairGeometry
+    pinion0: GearMesh  # original pinion mesh (body frame = roll 0 placement)
+    gear: GearMesh
+    rigid_master: bool
+    slave_chains: list[SurfaceChain]
+    master_chains: list[SurfaceChain]
+    rotation_node: int
+
+
+def _position_result(scene: _Scene, pos: Position, pinion: GearMesh, work: Path,
+                     ccx: CcxInfo, guess: float, opts: RunOptions,
+                     progress: Progress | None) -> PositionResult:
+    case, geo = scene.case, scene.geo
+    z1, z2 = geo.pinion.teeth, geo.gear.teeth
+    p_xy = _rotate_about(pinion.coordinates, pos.roll_rad, pinion.center)
+    g_xy = _rotate_about(scene.gear.coordinates, -pos.roll_rad * z1 / z2, scene.gear.center)
+    placed_p = replace(pinion, coordinates=p_xy)
+    placed_g = replace(scene.gear, coordinates=g_xy)
+    work.mkdir(parents=True, exist_ok=True)
+    (work / "mesh.inp").write_text(render_gear_meshes([placed_p, placed_g], case.name,
+                                                      pos.roll_rad))
+    driven_ids = np.unique(np.concatenate([pinion.node_sets["RIM"], pinion.node_sets["SIDES"]]))
+    d_xy = p_xy[np.searchsorted(pinion.node_ids, driven_ids)] - np.asarray(pinion.center)
+    torque = case.torque_Nmm / case.face_width_mm
+    retried = False
+    increment = 1.0
+    while True:
+        spec = PositionDeck(
+            case_name=case.name, position=pos.index, roll_rad=pos.roll_rad, g_mm=pos.g_mm,
+            mesh_file="mesh.inp", rotation_node=scene.rotation_node,
+            pinion_center=pinion.center,
+            driven_nodes=[(int(n), float(x), float(y)) for n, (x, y) in zip(driven_ids, d_xy,
+                                                                             strict=True)],
+            pinion_material=case.pinion_material, gear_material=case.gear_material,
+            rigid_master=scene.rigid_master, torque_Nmm_per_mm=torque,
+            initial_angle_rad=guess,
+            contact_stiffness_N_per_mm3=case.wear.contact_stiffness_N_per_mm3,
+            increment=increment,
+        )
+        (work / "pos.inp").write_text(render_position_deck(spec))
+        try:
+            run = run_ccx(ccx, work / "pos.inp", threads=opts.threads,
+                          step_name=f"contact position {pos.index} (g = {pos.g_mm:.3f} mm)")
+            break
+        except SolverDivergence:
+            if retried or not opts.retry_divergence:
+                raise
+            retried = True
+            increment = 0.5
+            if progress:
+                progress(f"  position {pos.index}: diverged, retrying with halved increments")
+    contact = read_frd(run.frd_path, names=["CONTACT"])[-1]
+    disp = [b for b in read_frd(run.frd_path, names=["DISP"]) if b.step == contact.step][-1]
+    cp = contact.column("CPRESS")
+    pressure = {int(n): float(v) for n, v in zip(contact.node_ids, cp, strict=True) if v > 0}
+    uvals = {int(n): (float(u[0]), float(u[1])) for n, u in zip(disp.node_ids, disp.values,
+                                                                  strict=True)}
+    slave_ids = set(int(n) for n in pinion.node_sets["CONTACT"])
+    slave_u = {n: uvals.get(n, (0.0, 0.0)) for n in slave_ids}
+    master_u = {} if scene.rigid_master else {
+        int(n): uvals.get(int(n), (0.0, 0.0)) for n in scene.gear.node_sets["CONTACT"]}
+    rot = [b for b in read_dat_nodes(run.dat_path, "PINION_ROTATION")
+           if b.quantity.startswith("displacement")]
+    angle = float(rot[-1].values[0, 0])
+    if not opts.keep_work:
+        shutil.rmtree(work, ignore_errors=True)
+    return PositionResult(pos, angle, {n: p for n, p in pressure.items() if n in slave_ids},
+                          slave_u, master_u, run.n_iterations, run.wall_s, retried)
+
+
+def solve_pass(scene: _Scene, pinion: GearMesh, positions: list[Position], work: Path,
+               ccx: CcxInfo, opts: RunOptions, progress: Progress | None,
+               cycle_label: str) -> list[PositionResult]:
+    """Solve every position; batches of ``jobs`` run in parallel, each batch starting its
+    contact step from the angles of the batch before (extrapolated along the path)."""
+    results: list[PositionResult] = []
+    guess = initial_angle_guess(scene.case, scene.geo)
+    jobs = max(1, opts.jobs)
+    with ThreadPoolExecutor(max_workers=jobs) as pool:
+        for start in range(0, len(positions), jobs):
+            batch = positions[start:start + jobs]
+            if len(results) >= 2:
+                a, b = results[-2], results[-1]
+                slope = (b.angle_rad - a.angle_rad) / (b.position.g_mm - a.position.g_mm)
+                guesses = [b.angle_rad + slope * (p.g_mm - b.position.g_mm) for p in batch]
+            elif results:
+                guesses = [results[-1].angle_rad] * len(batch)
+            else:
+                guesses = [guess] * len(batch)
+            futures = [pool.submit(_position_result, scene, p, pinion,
+                                   work / f"pos_{p.index:03d}", ccx, gu, opts, progress)
+                       for p, gu in zip(batch, guesses, strict=True)]
+            for fut in futures:
+                r = fut.result()
+                results.append(r)
+                if progress:
+                    progress(f"  {cycle_label} position {r.position.index + 1}/{len(positions)}"
+                             f" g = {r.position.g_mm:7.3f} mm: {r.iterations} iterations, "
+                             f"{r.wall_s:.1f} s, p_max {max(r.pressure.values(), default=0):.1f}"
+                             f" MPa, angle {r.angle_rad * 1e3:.3f} mrad")
+    return results
+
+
+def _chain_xy(mesh: GearMesh, chain: SurfaceChain) -> np.ndarray:
+    return mesh.coordinates[np.searchsorted(mesh.node_ids, chain.node_ids)]
+
+
+def pass_fields(scene: _Scene, pinion: GearMesh,
+                results: list[PositionResult]) -> list[PassField]:
+    """Pressure and master coordinate of every slave chain node at every position."""
+    geo = scene.geo
+    z1, z2 = geo.pinion.teeth, geo.gear.teeth
+    gear = scene.gear
+    masters = []
+    for mc in scene.master_chains:
+        xy0 = _chain_xy(gear, mc)
+        masters.append((mc, xy0, mc.arc_length(xy0)))
+    fields = []
+    for chain in scene.slave_chains:
+        xy_body = _chain_xy(pinion, chain)
+        s = chain.arc_length(xy_body)
+        n_pos, n = len(results), len(chain.node_ids)
+        pressure = np.zeros((n_pos, n))
+        xi = np.zeros((n_pos, n))
+        for k, r in enumerate(results):
+            u = np.array([r.slave_displacement.get(int(i), (0.0, 0.0)) for i in chain.node_ids])
+            placed = _rotate_about(xy_body, r.position.roll_rad, pinion.center) + u
+            # into the gear's body frame (roll 0 placement)
+            in_gear = _rotate_about(placed, r.position.roll_rad * z1 / z2, gear.center)
+            best = np.full(n, np.inf)
+            for ci, (mc, xy0, arc0) in enumerate(masters):
+                if scene.rigid_master:
+                    poly = xy0
+                else:
+                    ug = np.array([r.master_displacement.get(int(i), (0.0, 0.0))
+                                   for i in mc.node_ids])
+                    poly = xy0 + _rotate_about(ug, r.position.roll_rad * z1 / z2, (0.0, 0.0))
+                xi_c, dist = project_on_polyline(in_gear, poly, arc0)
+                better = dist < best
+                best = np.where(better, dist, best)
+                # separate master teeth: offset coordinates so jumps never count as slides
+                xi[k] = np.where(better, xi_c + 1.0e4 * ci, xi[k])
+            pressure[k] = [r.pressure.get(int(i), 0.0) for i in chain.node_ids]
+        fields.append(PassField(s_mm=s, roll_rad=np.array([r.position.roll_rad for r in results]),
+                                pressure=pressure, master_coordinate=xi))
+    return fields
+
+
+# --------------------------------------------------------------------------------------
+# the run
+# --------------------------------------------------------------------------------------
+
+def flank_g(geo: PairGeometry, xy_body: np.ndarray, center=(0.0, 0.0)) -> np.ndarray:
+    """g of pinion flank points from their radius: g = sqrt(r^2 - r_b^2)."""
+    r = np.hypot(*(xy_body - np.asarray(center)).T)
+    return np.sqrt(np.maximum(r**2 - geo.pinion.base_radius_mm**2, 0.0))
+
+
+def vdi_band_mask(geo: PairGeometry, g: np.ndarray) -> np.ndarray:
+    """Comparison band: the path A..E without its outer 10 % at each end and without
+    +-5 % of its length around the pitch point."""
+    loa = geo.line_of_action
+    length = loa.g_E_mm - loa.g_A_mm
+    inner = (g >= loa.g_A_mm + 0.1 * length) & (g <= loa.g_E_mm - 0.1 * length)
+    return inner & (np.abs(g - loa.g_C_mm) > 0.05 * length)
+
+
+def relative_l2(g: np.ndarray, fe: np.ndarray, ref: np.ndarray, mask: np.ndarray) -> float:
+    """sqrt(int (fe - ref)^2 dg / int ref^2 dg) over the masked points (trapezoid weights)."""
+    order = np.argsort(g)
+    g, fe, ref, mask = g[order], fe[order], ref[order], mask[order]
+    w = np.zeros_like(g)
+    dg = np.diff(g)
+    w[:-1] += dg / 2
+    w[1:] += dg / 2
+    w = np.where(mask, w, 0.0)
+    ref = np.where(mask, ref, 0.0)
+    fe = np.where(mask, fe, 0.0)
+    den = np.sum(w * ref**2)
+    return float(np.sqrt(np.sum(w * (fe - ref) ** 2) / den)) if den > 0 else float("nan")
+
+
+def build_scene(case: Case, geo: PairGeometry | None = None) -> tuple[_Scene, PairMesh]:
+    geo = geo or pair_geometry(case.pair)
+    pm = mesh_pair(case, 0.0, geo)
+    rigid = case.master_is_rigid()
+    slave = surface_chains(pm.pinion, "CONTACT")
+    master = surface_chains(pm.gear, "CONTACT")
+    rot_node = pm.counts()["nodes"] + 1
+    return _Scene(case, geo, pm.pinion, pm.gear, rigid, slave, master, rot_node), pm
+
+
+def _write_vtu(path: Path, mesh: GearMesh, wear_vec: np.ndarray, wear_raw: np.ndarray) -> None:
+    import meshio
+
+    from .mesh import MESHIO_TYPES
+
+    points = np.column_stack([mesh.coordinates, np.zeros(mesh.n_nodes)])
+    cells = [(MESHIO_TYPES[t], conn - mesh.node_ids[0]) for t, conn in mesh.elements.items()]
+    meshio.Mesh(points, cells, point_data={
+        "wear": np.column_stack([wear_vec, np.zeros(mesh.n_nodes)]),
+        "wear_depth_mm": np.linalg.norm(wear_vec, axis=1),
+        "wear_raw_depth_mm": np.linalg.norm(wear_raw, axis=1),
+    }).write(path)
+
+
+def _write_pvd(path: Path, files: list[tuple[float, str]]) -> None:
+    rows = "\n".join(f'    <DataSet timestep="{t:g}" file="{f}"/>' for t, f in files)
+    path.write_text('<?xml version="1.0"?>\n<VTKFile type="Collection" version="0.1">\n'
+                    f"  <Collection>\n{rows}\n  </Collection>\n</VTKFile>\n")
+
+
+def _atomic_write(path: Path, text: str) -> None:
+    tmp = path.with_suffix(path.suffix + ".tmp")
+    tmp.write_text(text)
+    tmp.replace(path)
+
+
+def run_wear(case: Case, opts: RunOptions, out_dir: Path, ccx: CcxInfo,
+             progress: Progress | None = None) -> RunSummary:
+    """Run N/dN wear cycles of the case into ``out_dir`` and return the summary."""
+    t_start = time.perf_counter()
+    dn = opts.cycle_increment
+    if case.cycles % dn:
+        raise ValueError(f"cycle increment {dn} does not divide {case.cycles}")
+    n_cycles = case.cycles // dn
+    scene, pm = build_scene(case)
+    geo = scene.geo
+    positions = pass_positions(case, geo)
+    vdi = vdi_wear(case, geo=geo)
+    out_dir.mkdir(parents=True, exist_ok=True)
+    (out_dir / "cycles").mkdir(exist_ok=True)
+    notes = list(pm.notes)
+    ratio = case.gear_material.youngs_modulus_MPa / case.pinion_material.youngs_modulus_MPa
+    notes.append(f"gear (master) modelled as rigid: E_gear/E_pinion = {ratio:.0f}"
+                 if scene.rigid_master else "gear (master) modelled as elastic, rim held")
+    if progress:
+        c = pm.counts()
+        progress(f"{case.name}: dN = {dn:,} ({n_cycles} cycles), {len(positions)} positions "
+                 f"per pass, pinion {c['pinion_elements']} elements / {c['pinion_nodes']} "
+                 f"nodes; {notes[-1]}")
+    kw = case.pinion_material.wear_coefficient_mm3_per_Nmm
+    chains = scene.slave_chains
+    n_nodes = [len(ch.node_ids) for ch in chains]
+    raw = [np.zeros((n, 2)) for n in n_nodes]  # accumulated unsmoothed wear vectors
+    pinion = scene.pinion0
+    history: list[CycleRecord] = []
+    vtu_files: list[tuple[float, str]] = []
+    ccx_runs = 0
+    for cycle in range(1, n_cycles + 1):
+        t_cycle = time.perf_counter()
+        label = f"cycle {cycle}/{n_cycles}"
+        results = solve_pass(scene, pinion, positions, out_dir / "work" / f"cycle_{cycle:03d}",
+                             ccx, opts, progress, label)
+        ccx_runs += len(results) + sum(r.retried for r in results)
+        fields = pass_fields(scene, pinion, results)
+        smoothed = []
+        for i, (chain, fld) in enumerate(zip(chains, fields, strict=True)):
+            integral, _ = pressure_slide_integral(fld, case.wear.quadrature)
+            depth = archard_depth(integral, kw, dn)
+            normals = outward_normals(pinion, chain, _chain_xy(pinion, chain))
+            raw[i] = raw[i] - depth[:, None] * normals
+            smoothed.append(smooth(raw[i], chain, case.wear.smoothing_passes))
+        ids = np.concatenate([ch.node_ids for ch in chains])
+        disp_prescribed = np.vstack(smoothed)
+        disp = bdm_ccx(scene.pinion0, ids, disp_prescribed,
+                       out_dir / "work" / f"bdm_{cycle:03d}", ccx.path, case.name,
+                       threads=opts.threads)
+        ccx_runs += 1
+        pinion = move_mesh(scene.pinion0, disp)
+        check_mesh_valid(pinion, f"the worn pinion mesh after cycle {cycle}")
+        quality = min_scaled_jacobian(pinion)
+        # per-cycle outputs, written before the next cycle starts
+        wear_vec = np.zeros((scene.pinion0.n_nodes, 2))
+        wear_raw_all = np.zeros_like(wear_vec)
+        rows = np.searchsorted(scene.pinion0.node_ids, ids)
+        wear_vec[rows] = disp_prescribed
+        wear_raw_all[rows] = np.vstack(raw)
+        vtu = f"cycles/cycle_{cycle:03d}.vtu"
+        _write_vtu(out_dir / vtu, pinion, wear_vec, wear_raw_all)
+        vtu_files.append((cycle * dn, vtu))
+        _write_pvd(out_dir / "wear.pvd", vtu_files)
+        profile = wear_profile(scene, geo, chains, smoothed, raw, vdi, cycle * dn / case.cycles)
+        err = relative_l2(profile["g_mm"].to_numpy(), profile["wear_mm"].to_numpy(),
+                          profile["vdi_wear_mm"].to_numpy(),
+                          profile["in_band"].to_numpy())
+        rec = CycleRecord(
+            cycle=cycle, cycles_done=cycle * dn, positions=len(positions),
+            ccx_runs=len(results) + 1, ccx_wall_s=sum(r.wall_s for r in results),
+            iterations=sum(r.iterations for r in results),
+            max_wear_mm=float(np.max(np.linalg.norm(disp_prescribed, axis=1))),
+            max_wear_raw_mm=float(max(np.max(np.linalg.norm(r_, axis=1)) for r_ in raw)),
+            min_scaled_jacobian=quality,
+            mean_angle_mrad=float(np.mean([r.angle_rad for r in results]) * 1e3),
+            wall_s=time.perf_counter() - t_cycle, error_vs_vdi=err,
+        )
+        history.append(rec)
+        profile.to_csv(out_dir / "wear.csv.tmp", index=False, float_format="%.9g")
+        (out_dir / "wear.csv.tmp").replace(out_dir / "wear.csv")
+        pd.DataFrame([asdict(h) for h in history]).to_csv(out_dir / "history.csv.tmp",
+                                                           index=False, float_format="%.6g")
+        (out_dir / "history.csv.tmp").replace(out_dir / "history.csv")
+        np.savez(out_dir / "state.npz", cycle=cycle, raw=np.vstack(raw), node_ids=ids,
+                 coordinates=pinion.coordinates)
+        if not opts.keep_work:
+            shutil.rmtree(out_dir / "work", ignore_errors=True)
+        if progress:
+            progress(f"{label} done: {rec.cycles_done:,} load cycles, max wear "
+                     f"{rec.max_wear_mm * 1e3:.2f} um, error vs VDI {err * 100:.1f} %, "
+                     f"min scaled Jacobian {quality:.3f}, {rec.wall_s:.1f} s")
+    summary = RunSummary(
+        case=case.name, version=__version__, cycle_increment=dn, cycles=case.cycles,
+        n_cycles=n_cycles, rigid_master=scene.rigid_master,
+        runtime_s=time.perf_counter() - t_start, ccx_runs=ccx_runs, counts=pm.counts(),
+        settings={"positions": len(positions), "mesh": asdict(case.mesh),
+                  "wear": asdict(case.wear), "jobs": opts.jobs, "threads": opts.threads,
+                  "ccx": str(ccx.path), "ccx_version": ccx.version},
+        error_vs_vdi={"relative_l2_band": history[-1].error_vs_vdi,
+                      "band": "A..E without the outer 10 % at each end and +-5 % around C"},
+        notes=notes,
+    )
+    _atomic_write(out_dir / "summary.json", json.dumps(asdict(summary), indent=2))
+    return summary
+
+
+def wear_profile(scene: _Scene, geo: PairGeometry, chains: list[SurfaceChain],
+                 smoothed: list[np.ndarray], raw: list[np.ndarray], vdi: VdiResult,
+                 fraction_of_cycles: float) -> pd.DataFrame:
+    """Final wear per slave node with the VDI 2736 wear at the same point."""
+    frames = []
+    for tooth, (chain, sm, rw) in enumerate(zip(chains, smoothed, raw, strict=True)):
+        xy = _chain_xy(scene.pinion0, chain)
+        g = flank_g(geo, xy, scene.pinion0.center)
+        r = np.hypot(*(xy - np.asarray(scene.pinion0.center)).T)
+        on_involute = (r < geo.pinion.tip_radius_mm - 1e-6) & (r >= geo.pinion.form_radius_mm
+                                                               - 1e-6)
+        vdi_w = vdi.wear_at_g(g) * fraction_of_cycles
+        vdi_w = np.where(on_involute, vdi_w, np.nan)
+        frames.append(pd.DataFrame({
+            "node": chain.node_ids, "chain": tooth, "x_mm": xy[:, 0], "y_mm": xy[:, 1],
+            "radius_mm": r, "arc_length_mm": chain.arc_length(xy), "g_mm": g,
+            "wear_mm": np.linalg.norm(sm, axis=1), "wear_raw_mm": np.linalg.norm(rw, axis=1),
+            "wear_x_mm": sm[:, 0], "wear_y_mm": sm[:, 1],
+            "vdi_wear_mm": vdi_w,
+            "in_band": on_involute & vdi_band_mask(geo, g),
+        }))
+    return pd.concat(frames, ignore_index=True)
+
+
+__all__ = ["RunOptions", "RunSummary", "build_scene", "pass_positions", "run_wear",
+           "solve_pass", "wear_profile", "SolverError"]
