@@ -184,6 +184,7 @@ class _Scene:
     slave_chains: list[SurfaceChain]
     master_chains: list[SurfaceChain]
     rotation_node: int
+    reference_chain: int  # the slave chain of pinion tooth 0, whose full pass is solved
 
 
 def _position_result(scene: _Scene, pos: Position, pinion: GearMesh, work: Path,
@@ -366,7 +367,9 @@ def build_scene(case: Case, geo: PairGeometry | None = None) -> tuple[_Scene, Pa
     slave = surface_chains(pm.pinion, "CONTACT")
     master = surface_chains(pm.gear, "CONTACT")
     rot_node = pm.counts()["nodes"] + 1
-    return _Scene(case, geo, pm.pinion, pm.gear, rigid, slave, master, rot_node), pm
+    tooth0 = set(pm.pinion.node_sets["FLANK_0"].tolist())
+    ref = next(i for i, ch in enumerate(slave) if tooth0 & set(ch.node_ids.tolist()))
+    return _Scene(case, geo, pm.pinion, pm.gear, rigid, slave, master, rot_node, ref), pm
 
 
 def _write_vtu(path: Path, mesh: GearMesh, wear_vec: np.ndarray, wear_raw: np.ndarray) -> None:
@@ -433,10 +436,15 @@ def run_wear(case: Case, opts: RunOptions, out_dir: Path, ccx: CcxInfo,
                              ccx, opts, progress, label)
         ccx_runs += len(results) + sum(r.retried for r in results)
         fields = pass_fields(scene, pinion, results)
+        ref = scene.reference_chain
+        integral, _ = pressure_slide_integral(fields[ref], case.wear.quadrature)
+        depth_ref = archard_depth(integral, kw, dn)
         smoothed = []
         for i, (chain, fld) in enumerate(zip(chains, fields, strict=True)):
-            integral, _ = pressure_slide_integral(fld, case.wear.quadrature)
-            depth = archard_depth(integral, kw, dn)
+            # every tooth goes through the same pass: the reference tooth's wear, by arc
+            # length from the root end, applies to the other teeth of the sector too
+            depth = depth_ref if i == ref else np.interp(fld.s_mm, fields[ref].s_mm,
+                                                         depth_ref)
             normals = outward_normals(pinion, chain, _chain_xy(pinion, chain))
             raw[i] = raw[i] - depth[:, None] * normals
             smoothed.append(smooth(raw[i], chain, case.wear.smoothing_passes))
@@ -480,7 +488,7 @@ def run_wear(case: Case, opts: RunOptions, out_dir: Path, ccx: CcxInfo,
                                                            index=False, float_format="%.6g")
         (out_dir / "history.csv.tmp").replace(out_dir / "history.csv")
         np.savez(out_dir / "state.npz", cycle=cycle, raw=np.vstack(raw), node_ids=ids,
-                 coordinates=pinion.coordinates)
+                 mesh_node_ids=pinion.node_ids, coordinates=pinion.coordinates)
         if not opts.keep_work:
             shutil.rmtree(out_dir / "work", ignore_errors=True)
         if progress:

@@ -1,5 +1,6 @@
 #!/usr/bin/env bash
-# The main job: the seed paper's POM/steel case end to end, results and plots in runs/seed.
+# The main job: the seed paper's POM/steel case end to end (Model 1: dN = N, Model 2:
+# dN = N/10), with VDI 2736, results and plots in runs/seed (or the folder given).
 set -euo pipefail
 cd "$(dirname "$0")/.."
 bash scripts/setup.sh
@@ -9,4 +10,5 @@ mkdir -p "$out"
 .venv/bin/gearwear vdi cases/seed_pom_steel.toml --csv "$out/vdi2736.csv" \
   --plot "$out/vdi2736.png" | tee "$out/vdi2736.txt"
 .venv/bin/gearwear mesh cases/seed_pom_steel.toml --out "$out/mesh"
+.venv/bin/gearwear run cases/seed_pom_steel.toml --out "$out" --jobs "$(nproc)"
 echo "results in $out"

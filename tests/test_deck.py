@@ -92,3 +92,31 @@ def test_ccx_accepts_the_mesh_and_reproduces_a_rigid_rotation(tmp_path, seed_cas
     # the .dat prints about 6 significant digits
     assert np.max(np.abs(u - expected)) < 1e-5 * np.max(np.abs(expected))
     assert len(values) == pm.counts()["nodes"]
+
+
+def _position_spec(rigid: bool):
+    from gearwear_ccx.case import Material
+    from gearwear_ccx.deck import PositionDeck
+
+    return PositionDeck(
+        case_name="tiny", position=3, roll_rad=0.0125, g_mm=15.25, mesh_file="mesh.inp",
+        rotation_node=17, pinion_center=(0.0, -5.0),
+        driven_nodes=[(1, 0.0, 5.0), (2, 1.0, 5.0), (5, 0.5, 5.0)],
+        pinion_material=Material("POM", 2600.0, 0.386, 3.4e-6),
+        gear_material=Material("steel", 210000.0, 0.28),
+        rigid_master=rigid, torque_Nmm_per_mm=1142.857142857, initial_angle_rad=1.5e-3,
+        contact_stiffness_N_per_mm3=1e5,
+    )
+
+
+@pytest.mark.parametrize("rigid", [True, False], ids=["rigid", "elastic"])
+def test_position_deck_matches_golden(rigid):
+    from gearwear_ccx.deck import render_position_deck
+
+    text = render_position_deck(_position_spec(rigid))
+    name = f"position_{'rigid' if rigid else 'elastic'}.inp"
+    golden = (GOLDEN / name).read_text()
+    text = text.replace(text.splitlines()[0], golden.splitlines()[0])
+    assert text == golden
+    for line in text.splitlines():
+        assert not line.rstrip().endswith(",")

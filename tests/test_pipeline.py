@@ -1,0 +1,144 @@
+"""The wear loop end to end with ccx: VDI 2736 agreement, stiff limit, sliding, updates."""
+
+import json
+import math
+from dataclasses import replace
+
+import numpy as np
+import pandas as pd
+import pytest
+from _paths import CASES
+
+from gearwear_ccx.case import Material, load_case
+from gearwear_ccx.pipeline import (
+    RunOptions,
+    build_scene,
+    pass_fields,
+    pass_positions,
+    relative_l2,
+    run_wear,
+    solve_pass,
+)
+from gearwear_ccx.solver import find_ccx
+
+pytestmark = pytest.mark.ccx
+
+
+@pytest.fixture(scope="module")
+def ccx():
+    import os
+
+    return find_ccx(None, os.environ)
+
+
+@pytest.fixture(scope="module")
+def seed():
+    return load_case(CASES / "seed_pom_steel.toml")
+
+
+@pytest.fixture(scope="module")
+def seed_model1(seed, ccx, tmp_path_factory):
+    out = tmp_path_factory.mktemp("model1")
+    summary = run_wear(seed, RunOptions(cycle_increment=seed.cycles), out, ccx)
+    return summary, out
+
+
+def test_seed_model1_against_vdi(seed_model1):
+    """POM pinion: FE Model 1 within 25 % of VDI 2736 in the band (measured 6.6 %: the
+    FE wear is a few per cent higher on the recess side, where the loaded POM tooth lags
+    by 1-2 mrad and the contact sits further up the flank)."""
+    summary, out = seed_model1
+    err = summary.error_vs_vdi["relative_l2_band"]
+    assert err < 0.10
+    prof = pd.read_csv(out / "wear.csv")
+    band = prof[prof["in_band"]]
+    assert len(band) > 40
+    # worst node in the band within 20 % of VDI, and the shape: root side wears most
+    rel = (band["wear_mm"] - band["vdi_wear_mm"]).abs() / band["vdi_wear_mm"].max()
+    assert rel.max() < 0.2
+    root = band[band["g_mm"] < 12.0]["wear_mm"].mean()
+    tip = band[band["g_mm"] > 19.0]["wear_mm"].mean()
+    assert root > tip
+
+
+def test_run_outputs(seed_model1):
+    summary, out = seed_model1
+    for name in ("wear.csv", "history.csv", "summary.json", "wear.pvd", "cycles/cycle_001.vtu",
+                 "state.npz"):
+        assert (out / name).is_file(), name
+    prof = pd.read_csv(out / "wear.csv")
+    for col in ("node", "x_mm", "y_mm", "radius_mm", "arc_length_mm", "wear_mm",
+                "vdi_wear_mm", "wear_raw_mm"):
+        assert col in prof.columns
+    hist = pd.read_csv(out / "history.csv")
+    assert len(hist) == 1 and hist["cycles_done"].iloc[0] == 1_000_000
+    data = json.loads((out / "summary.json").read_text())
+    assert data["ccx_runs"] == summary.ccx_runs == data["settings"]["positions"] + 1
+    assert data["rigid_master"] is True
+    assert not (out / "work").exists()  # work files removed unless asked to keep
+
+
+def test_stiff_limit_matches_vdi(seed, ccx, tmp_path):
+    """A pinion as stiff as the steel gear: no tooth deflection to speak of, so FE Model 1
+    must reproduce VDI 2736's kinematic wear within 5 % in the band."""
+    steel_pinion = Material("POM_stiff", 210000.0, 0.28, 3.4e-6)
+    case = replace(seed, pinion_material=steel_pinion,
+                   wear=replace(seed.wear, rigid_master="yes"))
+    summary = run_wear(case, RunOptions(cycle_increment=case.cycles), tmp_path, ccx)
+    assert summary.error_vs_vdi["relative_l2_band"] < 0.05
+
+
+def test_sliding_matches_kinematics(seed, ccx, tmp_path):
+    """Slide per unit pinion roll of the nodes in contact equals the rigid-body value
+    (1 + z1/z2) |g - g_C| (seed eq. 9) at the contact point, here the mean of the two
+    positions' nominal g; within 5 % away from the pitch point (measured 1-2 %: the
+    loaded POM tooth lags by about 1 mrad). The relative motion of the gears is a rotation
+    about C, so every node of the band slides at about the same rate."""
+    scene, _ = build_scene(seed)
+    every = pass_positions(seed, scene.geo)
+    # consecutive pairs at a few places along the path (a node is in contact at both)
+    pairs = (3, 6, 15, 18)
+    positions = [p for i in pairs for p in every[i:i + 2]]
+    results = solve_pass(scene, scene.pinion0, positions, tmp_path, ccx,
+                         RunOptions(cycle_increment=seed.cycles), None, "test")
+    (field,) = pass_fields(scene, scene.pinion0, results)
+    g_c = scene.geo.line_of_action.g_C_mm
+    for k in range(0, len(results), 2):
+        both = (field.pressure[k] > 0) & (field.pressure[k + 1] > 0)
+        assert both.sum() >= 3
+        rate = np.abs(field.master_coordinate[k + 1] - field.master_coordinate[k])[both] / (
+            field.roll_rad[k + 1] - field.roll_rad[k])
+        g_mean = 0.5 * (results[k].position.g_mm + results[k + 1].position.g_mm)
+        kinematic = 2.0 * abs(g_mean - g_c)  # 1 + z1/z2 = 2
+        assert rate == pytest.approx(np.full(rate.shape, kinematic), rel=0.05)
+
+
+def test_geometry_update_moves_the_flank(seed, ccx, tmp_path):
+    """Two cycles of N/2 with a geometry update: total wear close to Model 1's, and the
+    worn mesh carries the applied wear."""
+    case = replace(seed, cycles=200_000)
+    run_wear(case, RunOptions(cycle_increment=100_000), tmp_path, ccx)
+    hist = pd.read_csv(tmp_path / "history.csv")
+    assert list(hist["cycle"]) == [1, 2]
+    w1, w2 = hist["max_wear_mm"]
+    assert w2 == pytest.approx(2 * w1, rel=0.15)
+    state = np.load(tmp_path / "state.npz")
+    prof = pd.read_csv(tmp_path / "wear.csv")
+    rows = np.searchsorted(state["mesh_node_ids"], prof["node"].to_numpy())
+    moved = state["coordinates"][rows] - prof[["x_mm", "y_mm"]].to_numpy()
+    applied = prof[["wear_x_mm", "wear_y_mm"]].to_numpy()
+    assert np.max(np.abs(moved - applied)) < 1e-6  # BDM moved the flank by the wear
+    assert np.all(hist["min_scaled_jacobian"] > 0.3)
+    assert prof["wear_mm"].max() == pytest.approx(w2)
+
+
+def test_relative_l2_definition():
+    g = np.linspace(0.0, 1.0, 11)
+    ref = np.ones(11)
+    fe = ref * 1.1
+    mask = np.ones(11, dtype=bool)
+    assert relative_l2(g, fe, ref, mask) == pytest.approx(0.1)
+    mask[:5] = False
+    fe[:5] = 100.0
+    assert relative_l2(g, fe, ref, mask) == pytest.approx(0.1)
+    assert math.isnan(relative_l2(g, fe, ref, np.zeros(11, dtype=bool)))
