@@ -18,8 +18,9 @@ import numpy as np
 
 from gearwear_ccx.bdm import bdm_ccx, bdm_scipy, min_scaled_jacobian, move_mesh
 from gearwear_ccx.case import MeshSettings, load_case
-from gearwear_ccx.mesh import FACE_CORNERS, GearMesh, mesh_pair
+from gearwear_ccx.mesh import GearMesh, mesh_pair
 from gearwear_ccx.solver import find_ccx, run_ccx
+from gearwear_ccx.wear import outward_normals, surface_chains
 
 HERE = Path(__file__).resolve().parent
 CASE = HERE.parent / "cases" / "seed_pom_steel.toml"
@@ -29,20 +30,9 @@ AMPLITUDE_MM = 0.02
 
 def wear_like(gm: GearMesh) -> tuple[np.ndarray, np.ndarray]:
     """0.02 mm * sin(pi s) along CONTACT (s from the radius), along the inward normal."""
-    row_of = {int(e): (t, i) for t, ids in gm.element_ids.items() for i, e in enumerate(ids)}
-    acc: dict[int, np.ndarray] = {}
-    for eid, face in gm.surfaces["CONTACT"]:
-        etype, row = row_of[int(eid)]
-        conn = gm.elements[etype][row]
-        nc = 3 if etype.startswith("tri") else 4
-        a, b = FACE_CORNERS[nc][face - 1]
-        pa, pb = gm.coordinates[np.searchsorted(gm.node_ids, conn[[a, b]])]
-        normal = np.array([pb[1] - pa[1], pa[0] - pb[0]])
-        for n in [conn[a], conn[b]] + ([conn[nc + face - 1]] if len(conn) > nc else []):
-            acc[int(n)] = acc.get(int(n), 0.0) + normal
-    ids = np.array(sorted(acc))
-    normals = np.array([acc[i] for i in ids])
-    normals /= np.linalg.norm(normals, axis=1)[:, None]
+    (chain,) = surface_chains(gm, "CONTACT")
+    ids = chain.node_ids
+    normals = outward_normals(gm, chain, gm.coordinates[np.searchsorted(gm.node_ids, ids)])
     r = np.hypot(*gm.coordinates[np.searchsorted(gm.node_ids, ids)].T)
     depth = AMPLITUDE_MM * np.sin(math.pi * (r - r.min()) / (r.max() - r.min()))
     return ids, -depth[:, None] * normals

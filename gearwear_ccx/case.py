@@ -71,6 +71,7 @@ class WearSettings:
     cycle_increments: tuple[int, ...] = ()  # empty: (N, N/10) - Model 1 and Model 2
     smoothing_passes: int = 1
     band_step_fraction: float = 0.75  # positions: band moves this many half-widths
+    stagger_positions: bool = True  # shift the position grid from cycle to cycle
     quadrature: str = "transport"  # or "prepomax"
     rigid_master: str = "auto"  # "auto": rigid if E_gear >= 20 E_pinion; "yes" / "no"
     contact_stiffness_N_per_mm3: float = 1.0e5  # linear pressure-overclosure slope (seed)
@@ -169,6 +170,12 @@ def _int_list(v: Any) -> tuple[int, ...]:
     return tuple(out)
 
 
+def _boolean(v: Any) -> bool:
+    if not isinstance(v, bool):
+        raise ValueError(f"must be true or false, got {v!r}")
+    return v
+
+
 def _rigid(v: Any) -> str:
     if isinstance(v, bool):
         return "yes" if v else "no"
@@ -223,6 +230,7 @@ SCHEMA: dict[str, dict[str, tuple[Checker, Any]]] = {
         "cycle_increments": (_int_list, ()),
         "smoothing_passes": (_integer(0, 1000), 1),
         "band_step_fraction": (_number(0.05, 4.0), 0.75),
+        "stagger_positions": (_boolean, True),
         "quadrature": (_string(("transport", "prepomax")), "transport"),
         "rigid_master": (_rigid, "auto"),
         "contact_stiffness_N_per_mm3": (_number(0.0, lo_open=True, unit="N/mm^3"), 1.0e5),

@@ -202,9 +202,11 @@ def _parse_dn(values: tuple[str, ...], case: Case) -> tuple[int, ...]:
 @click.option("--ccx", "ccx_path", type=click.Path(dir_okay=False),
               help="The ccx executable (default: GEARWEAR_CCX, then PATH).")
 @click.option("--keep-work", is_flag=True, help="Keep every ccx deck and result file.")
+@click.option("--resume", is_flag=True,
+              help="Continue a killed run in --out from its last finished cycle.")
 @click.option("--quiet", is_flag=True, help="Print only the final summary.")
 def run(case_path: str, out_dir: str, dn_values: tuple[str, ...], jobs: int, threads: int,
-        ccx_path: str | None, keep_work: bool, quiet: bool) -> None:
+        ccx_path: str | None, keep_work: bool, resume: bool, quiet: bool) -> None:
     """Wear of the pinion flank over the case's load cycles with CalculiX, against VDI 2736."""
     from .pipeline import RunOptions, run_wear
     from .plots import plot_run
@@ -219,9 +221,9 @@ def run(case_path: str, out_dir: str, dn_values: tuple[str, ...], jobs: int, thr
         summaries = []
         for dn in increments:
             sub = prepare_output_dir(out / f"dN_{dn}")
-            summaries.append(run_wear(case, RunOptions(cycle_increment=dn, jobs=jobs,
-                                                       threads=threads, keep_work=keep_work),
-                                      sub, ccx, progress))
+            opts = RunOptions(cycle_increment=dn, jobs=jobs, threads=threads,
+                              keep_work=keep_work, resume=resume)
+            summaries.append(run_wear(case, opts, sub, ccx, progress))
         plot_run(case, out, [out / f"dN_{dn}" for dn in increments])
     except GearwearError as err:
         _fail(err)

@@ -13,6 +13,7 @@ Everything a cycle produces is written to the run folder before the next cycle s
 
 from __future__ import annotations
 
+import hashlib
 import json
 import math
 import shutil
@@ -29,7 +30,7 @@ from . import __version__
 from .bdm import bdm_ccx, check_mesh_valid, min_scaled_jacobian, move_mesh
 from .case import Case
 from .deck import PositionDeck, render_gear_meshes, render_position_deck
-from .errors import SolverError
+from .errors import InputError, SolverError
 from .geometry import PairGeometry, pair_geometry
 from .mesh import GearMesh, PairMesh, mesh_pair
 from .results import read_dat_nodes, read_frd
@@ -39,6 +40,7 @@ from .wear import (
     PassField,
     SurfaceChain,
     archard_depth,
+    oscillation_energy,
     outward_normals,
     pressure_slide_integral,
     project_on_polyline,
@@ -58,6 +60,7 @@ class RunOptions:
     threads: int = 1  # threads per ccx process
     keep_work: bool = False  # keep every position's deck and results
     retry_divergence: bool = True
+    resume: bool = False  # continue a run folder from its last finished cycle
 
 
 @dataclass(frozen=True)
@@ -95,6 +98,8 @@ class CycleRecord:
     mean_angle_mrad: float
     wall_s: float
     error_vs_vdi: float = float("nan")
+    oscillation_ratio: float = float("nan")  # 2nd-difference energy of applied wear / VDI's
+    oscillation_ratio_raw: float = float("nan")  # same for the unsmoothed accumulated wear
 
 
 @dataclass
@@ -129,23 +134,40 @@ def hertz_half_width_mm(case: Case, geo: PairGeometry, g_mm: float) -> float:
     return math.sqrt(4.0 * f_per_b * r_eff * inv_e / math.pi)
 
 
-def pass_positions(case: Case, geo: PairGeometry) -> list[Position]:
+def pass_positions(case: Case, geo: PairGeometry, offset: float = 0.0) -> list[Position]:
     """Roll positions from A to E, the band moving ``band_step_fraction`` half-widths each.
 
     The band travels along the pinion flank by g per radian of roll; the step uses the
     larger of the Hertz half-width and the contact element size, so a band narrower than
-    an element is still sampled at every node.
+    an element is still sampled at every node. ``offset`` (0..1) shifts the interior
+    positions by that fraction of a step (A and E stay): successive wear cycles use other
+    offsets, so the small imprint of the position grid on the wear does not add up
+    coherently from cycle to cycle.
     """
     loa = geo.line_of_action
     frac = case.wear.band_step_fraction
     h = case.mesh.contact_size_mm
-    gs = [loa.g_A_mm]
-    while gs[-1] < loa.g_E_mm:
-        g = gs[-1]
+
+    def step(g: float) -> float:
         step_flank = frac * max(hertz_half_width_mm(case, geo, g), h)
-        dphi = step_flank / g
-        gs.append(min(g + geo.pinion.base_radius_mm * dphi, loa.g_E_mm))
+        return geo.pinion.base_radius_mm * step_flank / g
+
+    gs = [loa.g_A_mm]
+    g = loa.g_A_mm + offset * step(loa.g_A_mm)
+    if offset > 0.0:
+        gs.append(g)
+    while g < loa.g_E_mm:
+        g = min(g + step(g), loa.g_E_mm)
+        gs.append(g)
     return [Position(i, float(g), geo.pinion_roll_for_g(float(g))) for i, g in enumerate(gs)]
+
+
+GOLDEN_FRACTION = (math.sqrt(5.0) - 1.0) / 2.0
+
+
+def cycle_offset(cycle: int, stagger: bool) -> float:
+    """Offset of the position grid in a cycle: evenly spread by the golden ratio."""
+    return (cycle - 1) * GOLDEN_FRACTION % 1.0 if stagger else 0.0
 
 
 def _rotate_about(xy: np.ndarray, angle: float, center: tuple[float, float]) -> np.ndarray:
@@ -202,9 +224,12 @@ def _position_result(scene: _Scene, pos: Position, pinion: GearMesh, work: Path,
     driven_ids = np.unique(np.concatenate([pinion.node_sets["RIM"], pinion.node_sets["SIDES"]]))
     d_xy = p_xy[np.searchsorted(pinion.node_ids, driven_ids)] - np.asarray(pinion.center)
     torque = case.torque_Nmm / case.face_width_mm
+    # Attempts: the contact step closes the gap with a prescribed angle; too small an angle
+    # leaves it open and the load step singular, too large only costs iterations. On
+    # divergence, retry with a larger angle and smaller increments (bounded).
+    attempts = [(1.0, 1.0), (1.5, 0.5), (2.5, 0.25)] if opts.retry_divergence else [(1.0, 1.0)]
     retried = False
-    increment = 1.0
-    while True:
+    for attempt, (angle_factor, increment) in enumerate(attempts):
         spec = PositionDeck(
             case_name=case.name, position=pos.index, roll_rad=pos.roll_rad, g_mm=pos.g_mm,
             mesh_file="mesh.inp", rotation_node=scene.rotation_node,
@@ -213,7 +238,7 @@ def _position_result(scene: _Scene, pos: Position, pinion: GearMesh, work: Path,
                                                                              strict=True)],
             pinion_material=case.pinion_material, gear_material=case.gear_material,
             rigid_master=scene.rigid_master, torque_Nmm_per_mm=torque,
-            initial_angle_rad=guess,
+            initial_angle_rad=guess * angle_factor,
             contact_stiffness_N_per_mm3=case.wear.contact_stiffness_N_per_mm3,
             increment=increment,
         )
@@ -223,12 +248,12 @@ def _position_result(scene: _Scene, pos: Position, pinion: GearMesh, work: Path,
                           step_name=f"contact position {pos.index} (g = {pos.g_mm:.3f} mm)")
             break
         except SolverDivergence:
-            if retried or not opts.retry_divergence:
+            if attempt == len(attempts) - 1:
                 raise
             retried = True
-            increment = 0.5
             if progress:
-                progress(f"  position {pos.index}: diverged, retrying with halved increments")
+                progress(f"  position {pos.index}: diverged, retrying with increments of "
+                         f"{attempts[attempt + 1][1]:g} and a larger start angle")
     contact = read_frd(run.frd_path, names=["CONTACT"])[-1]
     disp = [b for b in read_frd(run.frd_path, names=["DISP"]) if b.step == contact.step][-1]
     cp = contact.column("CPRESS")
@@ -248,25 +273,34 @@ def _position_result(scene: _Scene, pos: Position, pinion: GearMesh, work: Path,
                           slave_u, master_u, run.n_iterations, run.wall_s, retried)
 
 
+START_ANGLE_MARGIN = 1.2  # start the contact step a little past the expected angle
+
+
 def solve_pass(scene: _Scene, pinion: GearMesh, positions: list[Position], work: Path,
                ccx: CcxInfo, opts: RunOptions, progress: Progress | None,
-               cycle_label: str) -> list[PositionResult]:
-    """Solve every position; batches of ``jobs`` run in parallel, each batch starting its
-    contact step from the angles of the batch before (extrapolated along the path)."""
+               cycle_label: str,
+               angle_hint: tuple[np.ndarray, np.ndarray] | None = None
+               ) -> list[PositionResult]:
+    """Solve every position; batches of ``jobs`` run in parallel.
+
+    The contact step starts from ``angle_hint`` (g, angle) of the previous cycle at the
+    same g (wear adds to the angle: material removed must be turned through) or, in the
+    first cycle, from the angle of the batch before (a stiffness estimate at first).
+    """
     results: list[PositionResult] = []
-    guess = initial_angle_guess(scene.case, scene.geo)
+    estimate = initial_angle_guess(scene.case, scene.geo)
     jobs = max(1, opts.jobs)
+    hint = angle_hint
     with ThreadPoolExecutor(max_workers=jobs) as pool:
         for start in range(0, len(positions), jobs):
             batch = positions[start:start + jobs]
-            if len(results) >= 2:
-                a, b = results[-2], results[-1]
-                slope = (b.angle_rad - a.angle_rad) / (b.position.g_mm - a.position.g_mm)
-                guesses = [b.angle_rad + slope * (p.g_mm - b.position.g_mm) for p in batch]
+            if hint is not None:
+                base = [float(np.interp(p.g_mm, *hint)) for p in batch]
             elif results:
-                guesses = [results[-1].angle_rad] * len(batch)
+                base = [results[-1].angle_rad] * len(batch)
             else:
-                guesses = [guess] * len(batch)
+                base = [estimate] * len(batch)
+            guesses = [START_ANGLE_MARGIN * b for b in base]
             futures = [pool.submit(_position_result, scene, p, pinion,
                                    work / f"pos_{p.index:03d}", ccx, gu, opts, progress)
                        for p, gu in zip(batch, guesses, strict=True)]
@@ -398,20 +432,66 @@ def _atomic_write(path: Path, text: str) -> None:
     tmp.replace(path)
 
 
+def run_fingerprint(case: Case, cycle_increment: int) -> str:
+    """Hash of everything that decides a run's results (the case and dN), for --resume."""
+    data = asdict(replace(case, source=None))
+    text = json.dumps({"case": data, "dN": cycle_increment}, sort_keys=True, default=str)
+    return hashlib.sha256(text.encode()).hexdigest()
+
+
+def _save_state(path: Path, **arrays) -> None:
+    """Write the cycle's state to a temporary file and rename it: a kill never leaves a
+    half-written state behind."""
+    tmp = path.with_name(path.name + ".tmp")
+    with tmp.open("wb") as fh:
+        np.savez(fh, **arrays)
+    tmp.replace(path)
+
+
+def _check_run_folder(out_dir: Path, fingerprint: str, resume: bool) -> dict | None:
+    """The saved state to resume from, or None for a fresh run; refuse a mismatch."""
+    state_path = out_dir / "state.npz"
+    run_json = out_dir / "run.json"
+    if not state_path.is_file():
+        return None
+    with np.load(state_path, allow_pickle=False) as st:
+        state = {k: st[k] for k in st.files}
+    done = int(state["cycle"])
+    if not resume:
+        raise InputError(f"{out_dir} already holds a run with {done} finished cycle(s): pass "
+                         "--resume to continue it, or give another --out")
+    info = json.loads(run_json.read_text()) if run_json.is_file() else {}
+    if info.get("fingerprint") != fingerprint:
+        raise InputError(f"--resume: {out_dir} was run with a different case or cycle "
+                         "increment; resume it with the case it was started with, or give "
+                         "another --out")
+    if info.get("version") != __version__:
+        raise InputError(f"--resume: {out_dir} was run by gearwear {info.get('version')}, this "
+                         f"is {__version__}; finish it with that version or start afresh")
+    return state
+
+
 def run_wear(case: Case, opts: RunOptions, out_dir: Path, ccx: CcxInfo,
              progress: Progress | None = None) -> RunSummary:
     """Run N/dN wear cycles of the case into ``out_dir`` and return the summary."""
     t_start = time.perf_counter()
     dn = opts.cycle_increment
     if case.cycles % dn:
-        raise ValueError(f"cycle increment {dn} does not divide {case.cycles}")
+        raise InputError(f"cycle increment {dn} does not divide the case's {case.cycles} "
+                         "cycles; use a divisor")
     n_cycles = case.cycles // dn
+    out_dir.mkdir(parents=True, exist_ok=True)
+    fingerprint = run_fingerprint(case, dn)
+    saved = _check_run_folder(out_dir, fingerprint, opts.resume)
     scene, pm = build_scene(case)
     geo = scene.geo
-    positions = pass_positions(case, geo)
+    positions = pass_positions(case, geo, 0.0)
     vdi = vdi_wear(case, geo=geo)
-    out_dir.mkdir(parents=True, exist_ok=True)
     (out_dir / "cycles").mkdir(exist_ok=True)
+    _atomic_write(out_dir / "run.json", json.dumps(
+        {"fingerprint": fingerprint, "version": __version__, "case": case.name,
+         "case_file": str(case.source) if case.source else None, "cycle_increment": dn},
+        indent=2))
     notes = list(pm.notes)
     ratio = case.gear_material.youngs_modulus_MPa / case.pinion_material.youngs_modulus_MPa
     notes.append(f"gear (master) modelled as rigid: E_gear/E_pinion = {ratio:.0f}"
@@ -429,11 +509,27 @@ def run_wear(case: Case, opts: RunOptions, out_dir: Path, ccx: CcxInfo,
     history: list[CycleRecord] = []
     vtu_files: list[tuple[float, str]] = []
     ccx_runs = 0
-    for cycle in range(1, n_cycles + 1):
+    first_cycle = 1
+    hint: tuple[np.ndarray, np.ndarray] | None = None  # (g, angle) of the last pass
+    if saved is not None:
+        hint = (saved["hint_g"], saved["hint_angle"])
+        first_cycle = int(saved["cycle"]) + 1
+        flat = saved["raw"]
+        raw = list(np.split(flat, np.cumsum(n_nodes)[:-1]))
+        pinion = replace(scene.pinion0, coordinates=saved["coordinates"])
+        history = [CycleRecord(**row) for row in json.loads(str(saved["history"]))]
+        vtu_files = [tuple(v) for v in json.loads(str(saved["vtu_files"]))]
+        ccx_runs = int(saved["ccx_runs"])
+        if progress:
+            progress(f"resuming after cycle {first_cycle - 1} of {n_cycles}")
+    for cycle in range(first_cycle, n_cycles + 1):
         t_cycle = time.perf_counter()
         label = f"cycle {cycle}/{n_cycles}"
+        positions = pass_positions(case, geo, cycle_offset(cycle, case.wear.stagger_positions))
         results = solve_pass(scene, pinion, positions, out_dir / "work" / f"cycle_{cycle:03d}",
-                             ccx, opts, progress, label)
+                             ccx, opts, progress, label, hint)
+        hint = (np.array([r.position.g_mm for r in results]),
+                np.array([r.angle_rad for r in results]))
         ccx_runs += len(results) + sum(r.retried for r in results)
         fields = pass_fields(scene, pinion, results)
         ref = scene.reference_chain
@@ -471,6 +567,7 @@ def run_wear(case: Case, opts: RunOptions, out_dir: Path, ccx: CcxInfo,
         err = relative_l2(profile["g_mm"].to_numpy(), profile["wear_mm"].to_numpy(),
                           profile["vdi_wear_mm"].to_numpy(),
                           profile["in_band"].to_numpy())
+        osc, osc_raw = oscillation_ratios(profile, scene.reference_chain)
         rec = CycleRecord(
             cycle=cycle, cycles_done=cycle * dn, positions=len(positions),
             ccx_runs=len(results) + 1, ccx_wall_s=sum(r.wall_s for r in results),
@@ -480,6 +577,7 @@ def run_wear(case: Case, opts: RunOptions, out_dir: Path, ccx: CcxInfo,
             min_scaled_jacobian=quality,
             mean_angle_mrad=float(np.mean([r.angle_rad for r in results]) * 1e3),
             wall_s=time.perf_counter() - t_cycle, error_vs_vdi=err,
+            oscillation_ratio=osc, oscillation_ratio_raw=osc_raw,
         )
         history.append(rec)
         profile.to_csv(out_dir / "wear.csv.tmp", index=False, float_format="%.9g")
@@ -487,8 +585,11 @@ def run_wear(case: Case, opts: RunOptions, out_dir: Path, ccx: CcxInfo,
         pd.DataFrame([asdict(h) for h in history]).to_csv(out_dir / "history.csv.tmp",
                                                            index=False, float_format="%.6g")
         (out_dir / "history.csv.tmp").replace(out_dir / "history.csv")
-        np.savez(out_dir / "state.npz", cycle=cycle, raw=np.vstack(raw), node_ids=ids,
-                 mesh_node_ids=pinion.node_ids, coordinates=pinion.coordinates)
+        _save_state(out_dir / "state.npz", cycle=cycle, raw=np.vstack(raw), node_ids=ids,
+                    mesh_node_ids=pinion.node_ids, coordinates=pinion.coordinates,
+                    history=json.dumps([asdict(h) for h in history]),
+                    vtu_files=json.dumps(vtu_files), ccx_runs=ccx_runs,
+                    hint_g=hint[0], hint_angle=hint[1])
         if not opts.keep_work:
             shutil.rmtree(out_dir / "work", ignore_errors=True)
         if progress:
@@ -508,6 +609,18 @@ def run_wear(case: Case, opts: RunOptions, out_dir: Path, ccx: CcxInfo,
     )
     _atomic_write(out_dir / "summary.json", json.dumps(asdict(summary), indent=2))
     return summary
+
+
+def oscillation_ratios(profile: pd.DataFrame, chain: int) -> tuple[float, float]:
+    """Roughness of the applied and the unsmoothed wear along the reference flank, as the
+    energy of the second difference in the band relative to the VDI 2736 profile's."""
+    p = profile[profile["chain"] == chain].sort_values("arc_length_mm")
+    mask = p["in_band"].to_numpy()
+    ref = oscillation_energy(np.nan_to_num(p["vdi_wear_mm"].to_numpy()), mask)
+    if ref <= 0.0:
+        return float("nan"), float("nan")
+    return (oscillation_energy(p["wear_mm"].to_numpy(), mask) / ref,
+            oscillation_energy(p["wear_raw_mm"].to_numpy(), mask) / ref)
 
 
 def wear_profile(scene: _Scene, geo: PairGeometry, chains: list[SurfaceChain],

@@ -247,3 +247,23 @@ def archard_depth(pressure_slide_N_per_mm: np.ndarray, wear_coefficient_mm3_per_
                   cycles: float) -> np.ndarray:
     """Wear depth (mm) over ``cycles`` passes with the same p-ds integral."""
     return wear_coefficient_mm3_per_Nmm * cycles * pressure_slide_N_per_mm
+
+
+def oscillation_energy(values: np.ndarray, mask: np.ndarray) -> float:
+    """Energy of the second difference along the chain, sum (w[i-1] - 2 w[i] + w[i+1])^2,
+    over the contiguous runs of ``mask`` (nodes in chain order). High-frequency roughness
+    of a wear field (seed Fig. 11) shows as energy far above a smooth profile's."""
+    total = 0.0
+    v = np.asarray(values, dtype=float)
+    m = np.asarray(mask, dtype=bool)
+    start = None
+    for i in range(len(v) + 1):
+        inside = i < len(v) and m[i]
+        if inside and start is None:
+            start = i
+        elif not inside and start is not None:
+            seg = v[start:i]
+            if len(seg) >= 3:
+                total += float(np.sum(np.diff(seg, 2) ** 2))
+            start = None
+    return total

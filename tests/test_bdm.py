@@ -20,7 +20,8 @@ from gearwear_ccx.bdm import (
 )
 from gearwear_ccx.case import MeshSettings, load_case
 from gearwear_ccx.errors import InputError, MeshError
-from gearwear_ccx.mesh import FACE_CORNERS, GearMesh, mesh_pair
+from gearwear_ccx.mesh import GearMesh, mesh_pair
+from gearwear_ccx.wear import outward_normals, surface_chains
 
 # ccx writes U to the .frd as E12.5 (6 significant digits): 2.5e-6 of the largest value
 # was measured; scipy against the 7-digit *NODE PRINT agreed to 2.5e-7.
@@ -55,26 +56,8 @@ def _rows(gm: GearMesh, ids: np.ndarray) -> np.ndarray:
 
 def _outward_normals(gm: GearMesh, key: str) -> tuple[np.ndarray, np.ndarray]:
     """Node ids of surface ``key`` and their averaged outward unit normals."""
-    eid_row = {}
-    for etype, ids in gm.element_ids.items():
-        for row, eid in enumerate(ids):
-            eid_row[int(eid)] = (etype, row)
-    acc: dict[int, np.ndarray] = {}
-    for eid, face in gm.surfaces[key]:
-        etype, row = eid_row[int(eid)]
-        conn = gm.elements[etype][row]
-        n_corner = 3 if etype.startswith("tri") else 4
-        a, b = FACE_CORNERS[n_corner][face - 1]
-        pa, pb = gm.coordinates[_rows(gm, conn[[a, b]])]
-        dx, dy = pb - pa
-        normal = np.array([dy, -dx])  # counter-clockwise element: outside on the right
-        nodes = [conn[a], conn[b]] + ([conn[n_corner + face - 1]] if len(conn) > n_corner
-                                      else [])
-        for n in nodes:
-            acc[int(n)] = acc.get(int(n), 0.0) + normal
-    ids = np.array(sorted(acc))
-    normals = np.array([acc[i] for i in ids])
-    return ids, normals / np.linalg.norm(normals, axis=1)[:, None]
+    (chain,) = surface_chains(gm, key)
+    return chain.node_ids, outward_normals(gm, chain, gm.coordinates[_rows(gm, chain.node_ids)])
 
 
 def _wear_like(gm: GearMesh, amplitude: float = 0.02) -> tuple[np.ndarray, np.ndarray]:

@@ -114,14 +114,15 @@ def test_sliding_matches_kinematics(seed, ccx, tmp_path):
 
 
 def test_geometry_update_moves_the_flank(seed, ccx, tmp_path):
-    """Two cycles of N/2 with a geometry update: total wear close to Model 1's, and the
-    worn mesh carries the applied wear."""
+    """Two cycles of N/2 with a geometry update: after each, the wear in the band is
+    within 10 % of VDI 2736 for the cycles done (so the second cycle adds as much as the
+    first), and the worn mesh carries the applied wear."""
     case = replace(seed, cycles=200_000)
     run_wear(case, RunOptions(cycle_increment=100_000), tmp_path, ccx)
     hist = pd.read_csv(tmp_path / "history.csv")
     assert list(hist["cycle"]) == [1, 2]
-    w1, w2 = hist["max_wear_mm"]
-    assert w2 == pytest.approx(2 * w1, rel=0.15)
+    assert np.all(hist["error_vs_vdi"] < 0.10)
+    w2 = hist["max_wear_mm"].iloc[-1]
     state = np.load(tmp_path / "state.npz")
     prof = pd.read_csv(tmp_path / "wear.csv")
     rows = np.searchsorted(state["mesh_node_ids"], prof["node"].to_numpy())

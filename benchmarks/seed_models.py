@@ -1,0 +1,86 @@
+"""Seed case at the default settings: Model 1 (dN = N), Model 2 (dN = N/10) and dN = N/20.
+
+Writes benchmarks/seed_models.md and .json: wall time, ccx runs, error against VDI 2736
+in the band, and the cycle-increment convergence (seed Fig. 9): the change of the maximum
+wear and of the profile from dN = N/10 to N/20.
+
+    .venv/bin/python benchmarks/seed_models.py [--jobs 2] [--out runs/bench_seed]
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import os
+import platform
+import time
+from pathlib import Path
+
+import numpy as np
+import pandas as pd
+
+from gearwear_ccx.case import load_case
+from gearwear_ccx.pipeline import RunOptions, relative_l2, run_wear
+from gearwear_ccx.solver import find_ccx
+
+HERE = Path(__file__).resolve().parent
+
+
+def main() -> None:
+    ap = argparse.ArgumentParser()
+    ap.add_argument("--jobs", type=int, default=2)
+    ap.add_argument("--out", default="runs/bench_seed")
+    args = ap.parse_args()
+    case = load_case(HERE.parent / "cases" / "seed_pom_steel.toml")
+    ccx = find_ccx(None, os.environ)
+    out = Path(args.out)
+    rows = []
+    for dn in (case.cycles, case.cycles // 10, case.cycles // 20):
+        t0 = time.perf_counter()
+        s = run_wear(case, RunOptions(cycle_increment=dn, jobs=args.jobs), out / f"dN_{dn}",
+                     ccx, progress=print)
+        prof = pd.read_csv(out / f"dN_{dn}" / "wear.csv")
+        rows.append({"dN": dn, "cycles_run": s.n_cycles, "wall_s": time.perf_counter() - t0,
+                     "ccx_runs": s.ccx_runs, "positions": s.settings["positions"],
+                     "max_wear_mm": float(prof["wear_mm"].max()),
+                     "error_vs_vdi": s.error_vs_vdi["relative_l2_band"]})
+    p10 = pd.read_csv(out / f"dN_{case.cycles // 10}" / "wear.csv")
+    p20 = pd.read_csv(out / f"dN_{case.cycles // 20}" / "wear.csv")
+    assert np.array_equal(p10["node"], p20["node"])
+    max_change = abs(rows[1]["max_wear_mm"] - rows[2]["max_wear_mm"]) / rows[2]["max_wear_mm"]
+    band = p20["in_band"].to_numpy()
+    l2_change = relative_l2(p20["g_mm"].to_numpy(), p10["wear_mm"].to_numpy(),
+                            p20["wear_mm"].to_numpy(), band)
+    machine = f"{platform.processor() or platform.machine()}, {os.cpu_count()} cores"
+    result = {"machine": machine, "jobs": args.jobs, "ccx": ccx.version, "runs": rows,
+              "dN_N10_vs_N20": {"max_wear_change": max_change, "profile_l2_change": l2_change}}
+    (HERE / "seed_models.json").write_text(json.dumps(result, indent=2))
+    lines = [
+        "# Seed case (POM/steel, Table 1) at the default settings",
+        "",
+        "Produced by `.venv/bin/python benchmarks/seed_models.py` on " + machine
+        + f", {args.jobs} ccx processes, ccx {ccx.version}.",
+        "",
+        "| dN | cycles run | positions per pass | ccx runs | wall time / s | max wear / um "
+        "| rel. L2 error vs VDI 2736 (band) |",
+        "|---|---|---|---|---|---|---|",
+    ]
+    for r in rows:
+        lines.append(f"| {r['dN']:,} | {r['cycles_run']} | {r['positions']} | {r['ccx_runs']} "
+                     f"| {r['wall_s']:.0f} | {r['max_wear_mm'] * 1e3:.2f} "
+                     f"| {r['error_vs_vdi'] * 100:.1f} % |")
+    lines += [
+        "",
+        f"Cycle-increment convergence (seed Fig. 9): from dN = N/10 to N/20 the maximum wear "
+        f"changes by {max_change * 100:.2f} % and the profile in the band by "
+        f"{l2_change * 100:.2f} % (relative L2).",
+        "",
+        "The error against VDI 2736 grows with geometry updates by design: the worn flank "
+        "carries less load near the root and sees sliding at the pitch point (seed Sec. 3).",
+    ]
+    (HERE / "seed_models.md").write_text("\n".join(lines) + "\n")
+    print("\n".join(lines))
+
+
+if __name__ == "__main__":
+    main()
