@@ -32,3 +32,8 @@ class SolverError(GearwearError):
 
 class ResultsError(GearwearError):
     """A CalculiX result file is missing, truncated or lacks the fields asked for."""
+
+
+class CcxNotUsable(SolverError, InputError):
+    """The ccx given (or found) is missing, not executable or not CalculiX: a setup
+    problem the user fixes, so it exits with status 2 like other bad input."""

@@ -27,7 +27,7 @@ from collections.abc import Callable, Mapping
 from dataclasses import dataclass
 from pathlib import Path
 
-from .errors import InputError, SolverError
+from .errors import CcxNotUsable, InputError, SolverError
 
 __all__ = [
     "CcxInfo",
@@ -126,23 +126,23 @@ def find_ccx(explicit: str | os.PathLike[str] | None, environ: Mapping[str, str]
     else:
         found = shutil.which("ccx", path=environ.get("PATH", ""))
         if found is None:
-            raise SolverError(f"CalculiX ccx was not found on PATH: {INSTALL_HINT}")
+            raise CcxNotUsable(f"CalculiX ccx was not found on PATH: {INSTALL_HINT}")
         source, candidate = "PATH", found
     if os.sep not in candidate and not Path(candidate).exists():
         # a bare name such as "ccx_2.20" given via --ccx or GEARWEAR_CCX: look it up on PATH
         candidate = shutil.which(candidate, path=environ.get("PATH", "")) or candidate
     path = Path(candidate).expanduser()
     if not path.exists():
-        raise SolverError(f"CalculiX ccx not found at {path} (from {source}): {INSTALL_HINT}")
+        raise CcxNotUsable(f"CalculiX ccx not found at {path} (from {source}): {INSTALL_HINT}")
     if path.is_dir() or not os.access(path, os.X_OK):
-        raise SolverError(
+        raise CcxNotUsable(
             f"{path} (from {source}) is not an executable file: check the path or run "
             f"`chmod +x {path}`; or {INSTALL_HINT}"
         )
     usage = _probe(path, [], environ)
     if "calculix" not in usage.lower():
         first = usage.strip().splitlines()[0] if usage.strip() else "nothing"
-        raise SolverError(
+        raise CcxNotUsable(
             f"{path} (from {source}) is not CalculiX: run without input it printed "
             f"{first!r} instead of the CalculiX usage line; {INSTALL_HINT}"
         )
