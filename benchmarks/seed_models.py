@@ -1,10 +1,12 @@
-"""Seed case at the default settings: Model 1 (dN = N), Model 2 (dN = N/10) and dN = N/20.
+"""A case (default: the seed) at the default settings: Model 1 (dN = N), Model 2
+(dN = N/10) and dN = N/20.
 
-Writes benchmarks/seed_models.md and .json: wall time, ccx runs, error against VDI 2736
-in the band, and the cycle-increment convergence (seed Fig. 9): the change of the maximum
-wear and of the profile from dN = N/10 to N/20.
+Writes benchmarks/<name>.md and .json: wall time, ccx runs, error against VDI 2736 in the
+band, and the cycle-increment convergence (seed Fig. 9): the change of the maximum wear
+and of the profile from dN = N/10 to N/20.
 
     .venv/bin/python benchmarks/seed_models.py [--jobs 2] [--out runs/bench_seed]
+        [--case cases/seed_pom_steel.toml] [--name seed_models]
 """
 
 from __future__ import annotations
@@ -30,8 +32,14 @@ def main() -> None:
     ap = argparse.ArgumentParser()
     ap.add_argument("--jobs", type=int, default=2)
     ap.add_argument("--out", default="runs/bench_seed")
+    ap.add_argument("--case", default=str(HERE.parent / "cases" / "seed_pom_steel.toml"))
+    ap.add_argument("--name", default="seed_models", help="result file stem in benchmarks/")
     args = ap.parse_args()
-    case = load_case(HERE.parent / "cases" / "seed_pom_steel.toml")
+    case = load_case(args.case)
+    try:
+        case_arg = str(Path(args.case).resolve().relative_to(HERE.parent))
+    except ValueError:
+        case_arg = args.case
     ccx = find_ccx(None, os.environ)
     out = Path(args.out)
     rows = []
@@ -54,11 +62,12 @@ def main() -> None:
     machine = f"{platform.processor() or platform.machine()}, {os.cpu_count()} cores"
     result = {"machine": machine, "jobs": args.jobs, "ccx": ccx.version, "runs": rows,
               "dN_N10_vs_N20": {"max_wear_change": max_change, "profile_l2_change": l2_change}}
-    (HERE / "seed_models.json").write_text(json.dumps(result, indent=2))
+    (HERE / f"{args.name}.json").write_text(json.dumps(result, indent=2))
     lines = [
-        "# Seed case (POM/steel, Table 1) at the default settings",
+        f"# {case.name}: Model 1, Model 2 and dN = N/20 at the default settings",
         "",
-        "Produced by `.venv/bin/python benchmarks/seed_models.py` on " + machine
+        f"Produced by `.venv/bin/python benchmarks/seed_models.py --case {case_arg} "
+        f"--name {args.name}` on " + machine
         + f", {args.jobs} ccx processes, ccx {ccx.version}.",
         "",
         "| dN | cycles run | positions per pass | ccx runs | wall time / s | max wear / um "
@@ -78,7 +87,7 @@ def main() -> None:
         "The error against VDI 2736 grows with geometry updates by design: the worn flank "
         "carries less load near the root and sees sliding at the pitch point (seed Sec. 3).",
     ]
-    (HERE / "seed_models.md").write_text("\n".join(lines) + "\n")
+    (HERE / f"{args.name}.md").write_text("\n".join(lines) + "\n")
     print("\n".join(lines))
 
 

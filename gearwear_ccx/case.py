@@ -203,6 +203,7 @@ SCHEMA: dict[str, dict[str, tuple[Checker, Any]]] = {
         "teeth": (_integer(5, 1000), _REQUIRED),
         "profile_shift": (_number(-1.5, 1.5), 0.0),
         "tooth_thinning_mm": (_number(0.0, unit="mm"), 0.0),
+        "tip_edge_radius_mm": (_number(0.0, unit="mm"), 0.0),
         "material": (_string(), _REQUIRED),
     },
     "load": {
@@ -340,8 +341,10 @@ def parse_case(data: Mapping[str, Any], where: str = "case") -> Case:
     pair_spec = PairSpec(
         module_mm=pair["module_mm"],
         pressure_angle_deg=pair["pressure_angle_deg"],
-        pinion=GearSpec(pin["teeth"], pin["profile_shift"], pin["tooth_thinning_mm"]),
-        gear=GearSpec(gear["teeth"], gear["profile_shift"], gear["tooth_thinning_mm"]),
+        pinion=GearSpec(pin["teeth"], pin["profile_shift"], pin["tooth_thinning_mm"],
+                        pin["tip_edge_radius_mm"]),
+        gear=GearSpec(gear["teeth"], gear["profile_shift"], gear["tooth_thinning_mm"],
+                      gear["tip_edge_radius_mm"]),
         rack=BasicRack(rack["addendum_coefficient"], rack["dedendum_coefficient"],
                        rack["root_radius_coefficient"]),
         center_distance_mm=pair["center_distance_mm"],

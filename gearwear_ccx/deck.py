@@ -24,9 +24,23 @@ from .mesh import GearMesh, PairMesh
 PLANE_STRAIN_TYPES = {"tri3": "CPE3", "tri6": "CPE6", "quad4": "CPE4", "quad8": "CPE8R"}
 
 
+def template_folder() -> Path:
+    """The deck templates: installed as gearwear_ccx.templates (wheel or editable), or
+    the checkout's templates/ when the package runs from a source tree uninstalled."""
+    try:
+        return Path(str(resources.files("gearwear_ccx.templates")))
+    except ModuleNotFoundError:
+        folder = Path(__file__).resolve().parent.parent / "templates"
+        if not (folder / "mesh.inp.j2").is_file():
+            raise FileNotFoundError(
+                "the CalculiX deck templates are missing: reinstall gearwear-ccx "
+                "(pip install .) or run from a complete checkout") from None
+        return folder
+
+
 def template_environment() -> jinja2.Environment:
-    """Jinja environment over the installed templates (works from a wheel too)."""
-    folder = resources.files("gearwear_ccx.templates")
+    """Jinja environment over the deck templates."""
+    folder = template_folder()
     return jinja2.Environment(
         loader=jinja2.FileSystemLoader(str(folder)),
         undefined=jinja2.StrictUndefined,

@@ -62,6 +62,7 @@ class GearSpec:
     teeth: int
     profile_shift: float = 0.0
     tooth_thinning_mm: float = 0.0  # reduction of the circular tooth thickness (backlash)
+    tip_edge_radius_mm: float = 0.0  # rounding of the tip corners (0: sharp, as cut)
 
 
 @dataclass(frozen=True)
@@ -94,7 +95,8 @@ class GearGeometry:
     reference_thickness_mm: float  # circular tooth thickness at the reference circle
     tip_thickness_mm: float
     base_pitch_mm: float
-
+    tip_edge_radius_mm: float = 0.0
+    tip_form_radius_mm: float = 0.0  # where the involute ends: the tip, or the rounding
     @property
     def half_angle_reference_rad(self) -> float:
         return self.reference_thickness_mm / (2.0 * self.reference_radius_mm)
@@ -221,7 +223,49 @@ def _gear_geometry(
         raise GeometryError(
             f"{name}: the tooth is pointed (tip thickness {s_tip:.3f} mm at tip radius "
             f"{ra:.3f} mm); reduce profile_shift ({x:g}) or the addendum")
-    return GearGeometry(**{**geo.__dict__, "tip_thickness_mm": s_tip})
+    geo = GearGeometry(**{**geo.__dict__, "tip_thickness_mm": s_tip,
+                          "tip_edge_radius_mm": spec.tip_edge_radius_mm,
+                          "tip_form_radius_mm": ra})
+    if spec.tip_edge_radius_mm > 0.0:
+        r_t, _ = _tip_rounding(geo, name)
+        geo = GearGeometry(**{**geo.__dict__, "tip_form_radius_mm": r_t})
+    return geo
+
+
+def _flank_point_and_inward_normal(gear: GearGeometry, r: float) -> tuple[np.ndarray,
+                                                                         np.ndarray]:
+    """Right flank point at radius r (tooth centre line on +y) and its inward unit normal."""
+    psi = float(gear.half_thickness_angle(r))
+    p = np.array([r * math.sin(psi), r * math.cos(psi)])
+    eps = 1e-6 * gear.module_mm
+    psi2 = float(gear.half_thickness_angle(r + eps))
+    t = np.array([(r + eps) * math.sin(psi2), (r + eps) * math.cos(psi2)]) - p
+    t /= np.linalg.norm(t)
+    n_in = np.array([-t[1], t[0]])  # tangent turned left: towards the centre line
+    if n_in[0] > 0:
+        n_in = -n_in
+    return p, n_in
+
+
+def _tip_rounding(gear: GearGeometry, name: str = "gear") -> tuple[float, np.ndarray]:
+    """Radius where a tip edge circle of the given radius touches the involute, and its
+    centre (tooth centre line on +y): tangent to the flank and, inside, to the tip circle."""
+    from scipy.optimize import brentq
+
+    rho, ra = gear.tip_edge_radius_mm, gear.tip_radius_mm
+
+    def f(r: float) -> float:
+        p, n_in = _flank_point_and_inward_normal(gear, r)
+        return float(np.linalg.norm(p + rho * n_in)) - (ra - rho)
+
+    lo = gear.form_radius_mm
+    if rho >= 0.5 * gear.tip_thickness_mm or f(lo) >= 0.0:
+        raise GeometryError(
+            f"{name}.tip_edge_radius_mm = {rho:g} does not fit the tooth tip (tip thickness "
+            f"{gear.tip_thickness_mm:.3f} mm); use a smaller rounding")
+    r_t = brentq(f, lo, ra, xtol=1e-12)
+    p, n_in = _flank_point_and_inward_normal(gear, r_t)
+    return r_t, p + rho * n_in
 
 
 def pair_geometry(spec: PairSpec) -> PairGeometry:
@@ -271,8 +315,9 @@ def pair_geometry(spec: PairSpec) -> PairGeometry:
                 "increase center_distance_mm or reduce the profile shifts")
     rb1, rb2 = p1.base_radius_mm, p2.base_radius_mm
     length = a * math.sin(alpha_w)
-    g_E = math.sqrt(p1.tip_radius_mm**2 - rb1**2)
-    g_A = length - math.sqrt(p2.tip_radius_mm**2 - rb2**2)
+    # the path of contact ends where the involutes end (at a tip rounding, if any)
+    g_E = math.sqrt(p1.tip_form_radius_mm**2 - rb1**2)
+    g_A = length - math.sqrt(p2.tip_form_radius_mm**2 - rb2**2)
     g_C = rw1 * math.sin(alpha_w)
     pb = p1.base_pitch_mm
     if g_A <= 0.0 or g_E >= length:
@@ -325,7 +370,8 @@ class OutlineCurve:
     """One piece of a gear outline, as a dense polyline in the gear's own frame.
 
     kind: "flank" (involute; the active part where split), "lower_flank" (involute below
-    the split), "fillet", "root", "tip", "side" (sector cut) or "rim".
+    the split), "fillet", "root", "edge" (tip edge rounding), "tip", "side" (sector cut)
+    or "rim".
     side: "ccw" or "cw": the side of the tooth centre line (of the sector for "side"),
     "" where none. The active flank is the "ccw" side on both gears of the pair.
     tooth: tooth index in the sector (0 = reference tooth), -1 where none.
@@ -349,6 +395,7 @@ class ToothProfile:
     fillet: np.ndarray
     lower_involute: np.ndarray  # (0, 2) when the flank is not split
     involute: np.ndarray
+    edge: np.ndarray  # tip edge rounding, involute end to tip circle; (0, 2) when sharp
     tip: np.ndarray
 
 
@@ -394,16 +441,17 @@ def tooth_half_profile(gear: GearGeometry, n_involute: int = 40, n_fillet: int =
         pts.append((c * wx + s * wy, -s * wx + c * wy))
     fillet_right = np.array(pts)  # from root bottom up to the involute start, right side
     # Involute of the right side from form radius to tip, in the same (+y centre) frame.
+    r_end = gear.tip_form_radius_mm or gear.tip_radius_mm
     r_split = gear.form_radius_mm
     if active_from_radius_mm is not None:
-        r_split = min(max(active_from_radius_mm, gear.form_radius_mm), gear.tip_radius_mm)
+        r_split = min(max(active_from_radius_mm, gear.form_radius_mm), r_end)
     n_lower = 0
     if r_split > gear.form_radius_mm + 1e-6 * m:
         n_lower = max(4, int(round(n_involute * (r_split - gear.form_radius_mm)
-                                   / (gear.tip_radius_mm - gear.form_radius_mm))))
+                                   / (r_end - gear.form_radius_mm))))
     radii = np.concatenate([
         np.linspace(gear.form_radius_mm, r_split, n_lower + 1)[:-1] if n_lower else [],
-        np.linspace(r_split, gear.tip_radius_mm, n_involute)])
+        np.linspace(r_split, r_end, n_involute)])
     half = gear.half_thickness_angle(radii)
     inv_right = np.column_stack([radii * np.sin(half), radii * np.cos(half)])
     # Consistency: fillet end must coincide with the involute start.
@@ -412,9 +460,22 @@ def tooth_half_profile(gear: GearGeometry, n_involute: int = 40, n_fillet: int =
         raise GeometryError(f"internal: fillet and involute do not meet (gap {gap:.2e} mm)")
     fillet_right[-1] = inv_right[0]
     half_tip = float(half[-1])
+    edge_right = np.empty((0, 2))
+    if gear.tip_edge_radius_mm > 0.0:
+        _, centre = _tip_rounding(gear)
+        rho = gear.tip_edge_radius_mm
+        start = inv_right[-1] - centre
+        stop = centre / np.linalg.norm(centre) * gear.tip_radius_mm - centre
+        a0, a1 = math.atan2(start[1], start[0]), math.atan2(stop[1], stop[0])
+        angles = np.linspace(a0, a1, max(n_arc, 12))
+        edge_right = centre[None, :] + rho * np.column_stack([np.cos(angles), np.sin(angles)])
+        edge_right[0] = inv_right[-1]
+        half_tip = math.atan2(edge_right[-1, 0], edge_right[-1, 1])
     tip_angles = np.linspace(half_tip, 0.0, n_arc)
     tip_right = np.column_stack([gear.tip_radius_mm * np.sin(tip_angles),
                                  gear.tip_radius_mm * np.cos(tip_angles)])
+    if len(edge_right):
+        tip_right[0] = edge_right[-1]
     half_pitch = math.pi / gear.teeth
     if phi0 > half_pitch + 1e-12:
         raise GeometryError(
@@ -433,6 +494,7 @@ def tooth_half_profile(gear: GearGeometry, n_involute: int = 40, n_fillet: int =
     lower = to_ccw_side(inv_right[:n_lower + 1]) if n_lower else np.empty((0, 2))
     return ToothProfile(root=to_ccw_side(root_right), fillet=to_ccw_side(fillet_right),
                         lower_involute=lower, involute=to_ccw_side(inv_right[n_lower:]),
+                        edge=to_ccw_side(edge_right) if len(edge_right) else edge_right,
                         tip=to_ccw_side(tip_right))
 
 
@@ -471,8 +533,10 @@ def sector_outline(gear: GearGeometry, n_teeth: int, rim_radius_mm: float,
         rot = k * pitch
         cw_side = [("root", mirror(prof.root)), ("fillet", mirror(prof.fillet)),
                    ("lower_flank", mirror(prof.lower_involute)),
-                   ("flank", mirror(prof.involute)), ("tip", mirror(prof.tip))]
-        ccw_side = [("tip", prof.tip[::-1]), ("flank", prof.involute[::-1]),
+                   ("flank", mirror(prof.involute)), ("edge", mirror(prof.edge)),
+                   ("tip", mirror(prof.tip))]
+        ccw_side = [("tip", prof.tip[::-1]), ("edge", prof.edge[::-1]),
+                    ("flank", prof.involute[::-1]),
                     ("lower_flank", prof.lower_involute[::-1]),
                     ("fillet", prof.fillet[::-1]), ("root", prof.root[::-1])]
         cw_side = [(kind, pts) for kind, pts in cw_side if len(pts)]

@@ -268,7 +268,7 @@ def _extract(gmsh, built: _Built, name: str, center, angle, node_offset: int,
             per_tooth.setdefault(f"FLANK_{_tooth_tag(c.tooth)}", []).append(tag)
         elif c.kind == "lower_flank" and c.side == "ccw":
             groups["CONTACT"].append(tag)
-        elif c.kind == "tip":
+        elif c.kind == "tip" or (c.kind == "edge" and c.side == "ccw"):
             groups["TIPS"].append(tag)
             groups["CONTACT"].append(tag)
     groups.update(per_tooth)

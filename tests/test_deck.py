@@ -47,9 +47,16 @@ def test_no_trailing_commas_in_data_lines():
 
 
 def test_templates_are_found_from_the_installed_package():
+    import gearwear_ccx
+
     env = template_environment()
-    assert "mesh.inp.j2" in env.list_templates()
-    assert Path(env.loader.searchpath[0], "mesh.inp.j2").is_file()
+    for name in ("mesh.inp.j2", "contact_position.inp.j2", "bdm.inp.j2"):
+        assert name in env.list_templates()
+    folder = Path(env.loader.searchpath[0])
+    assert (folder / "mesh.inp.j2").is_file()
+    # CI installs non-editable: the templates then sit inside the installed package
+    if "site-packages" in gearwear_ccx.__file__:
+        assert "site-packages" in str(folder)
 
 
 @pytest.mark.ccx

@@ -203,3 +203,33 @@ def test_tooth_thinning_gives_backlash_at_the_nominal_distance():
     # thinning is defined on the reference circle, here equal to the working circle
     assert geo.backlash_circumferential_mm == pytest.approx(2 * thin, rel=1e-9)
     assert geo.pinion.root_radius_mm < pair_geometry(SEED).pinion.root_radius_mm
+
+
+def test_tip_edge_rounding_is_tangent_and_shortens_the_path():
+    rho = 0.25
+    spec = PairSpec(2.5, 20.0, GearSpec(36, tip_edge_radius_mm=rho),
+                    GearSpec(36, tip_edge_radius_mm=rho))
+    geo = pair_geometry(spec)
+    prof = tooth_half_profile(geo.pinion, n_involute=4000, n_arc=200)
+    edge = prof.edge  # from the involute's end to the tip circle
+    r = np.hypot(*edge.T)
+    assert r.max() == pytest.approx(47.5, abs=1e-9)
+    assert np.allclose(edge[0], prof.involute[-1]) and np.allclose(edge[-1], prof.tip[0])
+    # a circular arc of radius rho: the chord-to-arc relation holds for its ends
+    chord = np.linalg.norm(edge[-1] - edge[0])
+    assert chord < 2 * rho
+    # tangent to the involute and to the tip circle where it meets them
+    t_inv = prof.involute[-1] - prof.involute[-2]
+    t_edge = edge[1] - edge[0]
+    assert np.dot(t_inv, t_edge) / np.linalg.norm(t_inv) / np.linalg.norm(t_edge) > 0.999
+    t_end = edge[-1] - edge[-2]
+    t_tip = prof.tip[1] - prof.tip[0]
+    assert np.dot(t_end, t_tip) / np.linalg.norm(t_end) / np.linalg.norm(t_tip) > 0.999
+    # the involute ends below the tip: shorter path of contact, smaller contact ratio
+    seed = pair_geometry(SEED)
+    assert geo.pinion.tip_form_radius_mm < 47.5
+    assert geo.line_of_action.g_E_mm == pytest.approx(
+        math.sqrt(geo.pinion.tip_form_radius_mm**2 - geo.pinion.base_radius_mm**2))
+    assert geo.contact_ratio < seed.contact_ratio
+    with pytest.raises(GeometryError, match="tip_edge_radius_mm"):
+        pair_geometry(PairSpec(2.5, 20.0, GearSpec(36, tip_edge_radius_mm=2.0), GearSpec(36)))

@@ -27,7 +27,9 @@ def _case(tmp_path, cycles=300_000, name="resume-test"):
 def _run(case, out, *extra, **kw):
     cmd = [sys.executable, "-m", "gearwear_ccx.cli", "run", str(case), "--out", str(out),
            "--quiet", *extra]
-    return subprocess.run(cmd, capture_output=True, text=True, timeout=600, **kw)
+    # run outside the checkout: the installed package is the one under test
+    return subprocess.run(cmd, capture_output=True, text=True, timeout=600, cwd=case.parent,
+                          **kw)
 
 
 def test_killed_run_resumes_to_the_same_result(tmp_path):
@@ -39,7 +41,7 @@ def test_killed_run_resumes_to_the_same_result(tmp_path):
     cmd = [sys.executable, "-m", "gearwear_ccx.cli", "run", str(case), "--out", str(out),
            "--quiet"]
     proc = subprocess.Popen(cmd, stdout=subprocess.DEVNULL, stderr=subprocess.PIPE,
-                            start_new_session=True)
+                            start_new_session=True, cwd=tmp_path)
     state = out / "dN_100000" / "state.npz"
     deadline = time.monotonic() + 300
     while not state.exists() and time.monotonic() < deadline and proc.poll() is None:
