@@ -52,8 +52,8 @@ BUILTIN_MATERIALS: Mapping[str, Material] = {
 class MeshSettings:
     """How the pair is meshed: fine only on the active flanks, coarse elsewhere."""
 
-    contact_size_mm: float = 0.05
-    global_size_mm: float = 1.0
+    contact_size_mm: float = 0.05  # case default: 0.02 m
+    global_size_mm: float = 1.0  # case default: 0.4 m
     order: int = 1  # 1: linear (fastest at equal error, see benchmarks), 2: quadratic
     element: str = "quad"  # "quad" (recombined, a few triangles remain) or "tri"
     pinion_teeth: int = 1  # one tooth pair carries the load (seed's Model 1 set-up)
@@ -70,6 +70,7 @@ class WearSettings:
 
     cycle_increments: tuple[int, ...] = ()  # empty: (N, N/10) - Model 1 and Model 2
     smoothing_passes: int = 1
+    smoothing: str = "neighbours"  # seed eq. 6; "binomial" also damps node-to-node waves
     band_step_fraction: float = 0.75  # positions: band moves this many half-widths
     stagger_positions: bool = True  # shift the position grid from cycle to cycle
     quadrature: str = "transport"  # or "prepomax"
@@ -230,6 +231,7 @@ SCHEMA: dict[str, dict[str, tuple[Checker, Any]]] = {
     "wear": {
         "cycle_increments": (_int_list, ()),
         "smoothing_passes": (_integer(0, 1000), 1),
+        "smoothing": (_string(("neighbours", "binomial")), "neighbours"),
         "band_step_fraction": (_number(0.05, 4.0), 0.75),
         "stagger_positions": (_boolean, True),
         "quadrature": (_string(("transport", "prepomax")), "transport"),
@@ -316,7 +318,13 @@ def parse_case(data: Mapping[str, Any], where: str = "case") -> Case:
     gear = _section(where, "gear", data["gear"], SCHEMA["gear"])
     load = _section(where, "load", data["load"], SCHEMA["load"])
     rack = _section(where, "rack", data.get("rack", {}), SCHEMA["rack"])
-    mesh = _section(where, "mesh", data.get("mesh", {}), SCHEMA["mesh"])
+    mesh_table = data.get("mesh", {})
+    mesh = _section(where, "mesh", mesh_table, SCHEMA["mesh"])
+    # sizes not given scale with the module (the seed's 0.05 and 1 mm at m = 2.5 mm)
+    if isinstance(mesh_table, dict):
+        for key, per_module in (("contact_size_mm", 0.02), ("global_size_mm", 0.4)):
+            if key not in mesh_table:
+                mesh[key] = per_module * pair["module_mm"]
     if mesh["contact_size_mm"] > mesh["global_size_mm"]:
         raise _fail(where, "mesh.contact_size_mm",
                     f"({mesh['contact_size_mm']:g}) must not exceed mesh.global_size_mm "

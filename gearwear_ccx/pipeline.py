@@ -543,7 +543,8 @@ def run_wear(case: Case, opts: RunOptions, out_dir: Path, ccx: CcxInfo,
                                                          depth_ref)
             normals = outward_normals(pinion, chain, _chain_xy(pinion, chain))
             raw[i] = raw[i] - depth[:, None] * normals
-            smoothed.append(smooth(raw[i], chain, case.wear.smoothing_passes))
+            smoothed.append(smooth(raw[i], chain, case.wear.smoothing_passes,
+                                   case.wear.smoothing))
         ids = np.concatenate([ch.node_ids for ch in chains])
         disp_prescribed = np.vstack(smoothed)
         disp = bdm_ccx(scene.pinion0, ids, disp_prescribed,

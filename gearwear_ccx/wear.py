@@ -148,8 +148,21 @@ def _chain_orientation(gm: GearMesh, chain: SurfaceChain) -> float:
     raise ValueError("the chain's first segment is not an element edge")
 
 
-def smooth(values: np.ndarray, chain: SurfaceChain, passes: int) -> np.ndarray:
-    """Laplacian smoothing along the chain: each pass, a node takes its neighbours' mean."""
+SMOOTHING_KINDS = ("neighbours", "binomial")
+
+
+def smooth(values: np.ndarray, chain: SurfaceChain, passes: int,
+           kind: str = "neighbours") -> np.ndarray:
+    """Laplacian smoothing along the chain.
+
+    ``"neighbours"`` (seed eq. 6, PrePoMax): each pass a node takes its neighbours' mean.
+    It flips rather than damps the shortest wave (alternating nodes: gain -1), so
+    node-to-node roughness survives any number of passes. ``"binomial"``: each pass
+    averages the node with that mean, (w[i-1] + 2 w[i] + w[i+1]) / 4 inside the chain;
+    gain (1 + cos k)/2, zero for the shortest wave, never negative.
+    """
+    if kind not in SMOOTHING_KINDS:
+        raise ValueError(f"smoothing kind must be one of {SMOOTHING_KINDS}, got {kind!r}")
     out = np.array(values, dtype=float, copy=True)
     n = len(chain.node_ids)
     for _ in range(passes):
@@ -160,7 +173,8 @@ def smooth(values: np.ndarray, chain: SurfaceChain, passes: int) -> np.ndarray:
             acc[b] += out[a]
             count[a] += 1
             count[b] += 1
-        out = acc / count[:, None] if out.ndim == 2 else acc / count
+        mean = acc / count[:, None] if out.ndim == 2 else acc / count
+        out = mean if kind == "neighbours" else 0.5 * (out + mean)
     return out
 
 

@@ -130,3 +130,17 @@ def test_smoothing_seed_eq_6(seed_pinion):
     assert out[n // 2] == 0.0 and out[n // 2 - 1] == 0.5 and out[n // 2 + 1] == 0.5
     assert smooth(spike, chain, 0) is not spike and np.array_equal(smooth(spike, chain, 0),
                                                                    spike)
+
+
+def test_binomial_smoothing_damps_node_to_node_waves(seed_pinion):
+    """The seed's neighbour mean flips an alternating wave; the binomial pass removes it."""
+    (chain,) = surface_chains(seed_pinion)
+    n = len(chain.node_ids)
+    wave = (-1.0) ** np.arange(n)
+    flipped = smooth(wave, chain, 1, "neighbours")
+    assert np.allclose(flipped[1:-1], -wave[1:-1])
+    assert np.allclose(smooth(wave, chain, 1, "binomial")[1:-1], 0.0)
+    linear = np.linspace(0.0, 1.0, n)
+    assert np.allclose(smooth(linear, chain, 3, "binomial")[3:-3], linear[3:-3])
+    with pytest.raises(ValueError):
+        smooth(wave, chain, 1, "median")
