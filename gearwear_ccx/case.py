@@ -77,6 +77,8 @@ class WearSettings:
     rigid_master: str = "auto"  # "auto": rigid if E_gear >= 20 E_pinion; "yes" / "no"
     contact_stiffness_N_per_mm3: float = 1.0e5  # linear pressure-overclosure slope (seed)
     rigid_modulus_ratio: float = 20.0
+    min_element_quality: float = 0.05  # stop when the worn mesh's scaled Jacobian drops below
+    max_roughness: float = 100.0  # stop when the applied wear's roughness rises past this
 
 
 @dataclass(frozen=True)
@@ -238,6 +240,8 @@ SCHEMA: dict[str, dict[str, tuple[Checker, Any]]] = {
         "rigid_master": (_rigid, "auto"),
         "contact_stiffness_N_per_mm3": (_number(0.0, lo_open=True, unit="N/mm^3"), 1.0e5),
         "rigid_modulus_ratio": (_number(1.0), 20.0),
+        "min_element_quality": (_number(0.0, 1.0), 0.05),
+        "max_roughness": (_number(0.0, lo_open=True), 100.0),
     },
     "material": {
         "youngs_modulus_MPa": (_number(0.0, lo_open=True, unit="MPa"), _REQUIRED),

@@ -30,7 +30,7 @@ from . import __version__
 from .bdm import bdm_ccx, check_mesh_valid, min_scaled_jacobian, move_mesh
 from .case import Case
 from .deck import PositionDeck, render_gear_meshes, render_position_deck
-from .errors import InputError, SolverError
+from .errors import InputError, MeshError, SolverError
 from .geometry import PairGeometry, pair_geometry
 from .mesh import GearMesh, PairMesh, mesh_pair
 from .results import read_dat_nodes, read_frd
@@ -97,6 +97,8 @@ class CycleRecord:
     min_scaled_jacobian: float
     mean_angle_mrad: float
     wall_s: float
+    max_pressure_MPa: float = float("nan")
+    retries: int = 0  # positions that needed smaller increments
     error_vs_vdi: float = float("nan")
     oscillation_ratio: float = float("nan")  # 2nd-difference energy of applied wear / VDI's
     oscillation_ratio_raw: float = float("nan")  # same for the unsmoothed accumulated wear
@@ -579,6 +581,8 @@ def run_wear(case: Case, opts: RunOptions, out_dir: Path, ccx: CcxInfo,
             mean_angle_mrad=float(np.mean([r.angle_rad for r in results]) * 1e3),
             wall_s=time.perf_counter() - t_cycle, error_vs_vdi=err,
             oscillation_ratio=osc, oscillation_ratio_raw=osc_raw,
+            max_pressure_MPa=max(max(r.pressure.values(), default=0.0) for r in results),
+            retries=sum(r.retried for r in results),
         )
         history.append(rec)
         profile.to_csv(out_dir / "wear.csv.tmp", index=False, float_format="%.9g")
@@ -596,7 +600,9 @@ def run_wear(case: Case, opts: RunOptions, out_dir: Path, ccx: CcxInfo,
         if progress:
             progress(f"{label} done: {rec.cycles_done:,} load cycles, max wear "
                      f"{rec.max_wear_mm * 1e3:.2f} um, error vs VDI {err * 100:.1f} %, "
-                     f"min scaled Jacobian {quality:.3f}, {rec.wall_s:.1f} s")
+                     f"min scaled Jacobian {quality:.3f}, roughness {osc:.1f}, "
+                     f"{rec.wall_s:.1f} s")
+        check_stability(case, history, out_dir)
     summary = RunSummary(
         case=case.name, version=__version__, cycle_increment=dn, cycles=case.cycles,
         n_cycles=n_cycles, rigid_master=scene.rigid_master,
@@ -610,6 +616,32 @@ def run_wear(case: Case, opts: RunOptions, out_dir: Path, ccx: CcxInfo,
     )
     _atomic_write(out_dir / "summary.json", json.dumps(asdict(summary), indent=2))
     return summary
+
+
+def check_stability(case: Case, history: list[CycleRecord], out_dir: Path) -> None:
+    """Stop a run whose worn mesh or wear field is degrading, after its cycle was saved.
+
+    Limits from [wear]: the lowest scaled Jacobian of the worn mesh, and the roughness of
+    the applied wear (second-difference energy relative to VDI's) when it also grew over
+    the last two updates.
+    """
+    rec = history[-1]
+    where = (f"after cycle {rec.cycle} ({rec.cycles_done:,} load cycles; results up to "
+             f"it are in {out_dir})")
+    if rec.min_scaled_jacobian < case.wear.min_element_quality:
+        raise MeshError(
+            f"the worn mesh degraded {where}: minimum scaled Jacobian "
+            f"{rec.min_scaled_jacobian:.3f} < wear.min_element_quality = "
+            f"{case.wear.min_element_quality:g}; use a smaller cycle increment, more "
+            "smoothing passes (or smoothing = \"binomial\") or a coarser contact mesh")
+    rough = [h.oscillation_ratio for h in history[-3:]]
+    if (len(rough) == 3 and rough[-1] > case.wear.max_roughness
+            and rough[0] < rough[1] < rough[2]):
+        raise MeshError(
+            f"the wear field grows rough {where}: roughness {rough[-1]:.1f} > "
+            f"wear.max_roughness = {case.wear.max_roughness:g} and rising over the last "
+            "updates (seed Fig. 11); use a smaller cycle increment, more smoothing passes "
+            "or smoothing = \"binomial\"")
 
 
 def oscillation_ratios(profile: pd.DataFrame, chain: int) -> tuple[float, float]:

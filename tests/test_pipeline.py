@@ -143,3 +143,25 @@ def test_relative_l2_definition():
     fe[:5] = 100.0
     assert relative_l2(g, fe, ref, mask) == pytest.approx(0.1)
     assert math.isnan(relative_l2(g, fe, ref, np.zeros(11, dtype=bool)))
+
+
+def test_stability_guard_stops_with_a_diagnosis(seed, tmp_path):
+    """Degrading mesh or rising roughness stop the run with the cycle, the measure and
+    what to change (the cycle itself is already on disk)."""
+    from gearwear_ccx.errors import MeshError
+    from gearwear_ccx.pipeline import CycleRecord, check_stability
+
+    def rec(cycle, quality, rough):
+        return CycleRecord(cycle=cycle, cycles_done=cycle * 1000, positions=1, ccx_runs=1,
+                           ccx_wall_s=0.0, iterations=1, max_wear_mm=0.0, max_wear_raw_mm=0.0,
+                           min_scaled_jacobian=quality, mean_angle_mrad=0.0, wall_s=0.0,
+                           oscillation_ratio=rough)
+
+    check_stability(seed, [rec(1, 0.47, 20.0)], tmp_path)
+    with pytest.raises(MeshError, match=r"after cycle 2 .*scaled Jacobian 0\.010.*smaller cycle"):
+        check_stability(seed, [rec(1, 0.47, 20.0), rec(2, 0.01, 20.0)], tmp_path)
+    rising = [rec(1, 0.4, 50.0), rec(2, 0.4, 90.0), rec(3, 0.4, 150.0)]
+    with pytest.raises(MeshError, match=r"rough after cycle 3.*150\.0 > wear\.max_roughness"):
+        check_stability(seed, rising, tmp_path)
+    falling = [rec(1, 0.4, 300.0), rec(2, 0.4, 200.0), rec(3, 0.4, 150.0)]
+    check_stability(seed, falling, tmp_path)  # rough but settling: goes on

@@ -1,0 +1,86 @@
+"""Hard cases of the wear loop (issue 5): what happens, measured, at the coarse settings
+the CI suite uses (tests/test_hard_cases.py asserts the behaviour recorded here).
+
+    .venv/bin/python benchmarks/hard_cases.py [--out runs/hard_cases]
+
+Writes benchmarks/hard_cases.md and .json: per case the error against VDI 2736 in the
+band, the roughness of the applied and the unsmoothed wear (second-difference energy
+relative to the VDI profile's), the lowest scaled Jacobian after the BDM steps, the
+largest contact pressure, Newton iterations and retried positions.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import os
+import sys
+import time
+from pathlib import Path
+
+import pandas as pd
+
+HERE = Path(__file__).resolve().parent
+sys.path.insert(0, str(HERE.parent / "tests"))
+
+from hard_cases import HARD_CASES  # noqa: E402
+
+from gearwear_ccx.pipeline import RunOptions, run_wear  # noqa: E402
+from gearwear_ccx.solver import find_ccx  # noqa: E402
+
+
+def main() -> None:
+    ap = argparse.ArgumentParser()
+    ap.add_argument("--out", default="runs/hard_cases")
+    ap.add_argument("--jobs", type=int, default=2)
+    args = ap.parse_args()
+    ccx = find_ccx(None, os.environ)
+    rows = []
+    for hc in HARD_CASES:
+        case = hc.make()
+        out = Path(args.out) / hc.name
+        t0 = time.perf_counter()
+        try:
+            s = run_wear(case, RunOptions(cycle_increment=case.cycles // hc.cycle_divisor,
+                                          jobs=args.jobs), out, ccx)
+            hist = pd.read_csv(out / "history.csv")
+            rows.append({
+                "case": hc.name, "what": hc.what, "outcome": "finished",
+                "cycles": len(hist), "error_vs_vdi": s.error_vs_vdi["relative_l2_band"],
+                "oscillation": float(hist["oscillation_ratio"].iloc[-1]),
+                "oscillation_raw": float(hist["oscillation_ratio_raw"].iloc[-1]),
+                "min_scaled_jacobian": float(hist["min_scaled_jacobian"].min()),
+                "max_pressure_MPa": float(hist["max_pressure_MPa"].max()),
+                "iterations": int(hist["iterations"].sum()),
+                "retries": int(hist["retries"].sum()),
+                "wall_s": time.perf_counter() - t0,
+            })
+        except Exception as err:  # a hard case may fail: record how
+            rows.append({"case": hc.name, "what": hc.what,
+                         "outcome": f"{type(err).__name__}: {str(err)[:200]}",
+                         "wall_s": time.perf_counter() - t0})
+        print(rows[-1], flush=True)
+    (HERE / "hard_cases.json").write_text(json.dumps(rows, indent=2))
+    lines = ["# Hard cases of the wear loop (coarse settings, as in CI)", "",
+             "Produced by `.venv/bin/python benchmarks/hard_cases.py`; seed case unless said, "
+             "positions one half-width apart (`band_step_fraction = 1.0`).", "",
+             "| case | what | outcome | cycles | error vs VDI | roughness applied / raw "
+             "| min scaled Jacobian | max pressure / MPa | iterations | retries | wall / s |",
+             "|---|---|---|---|---|---|---|---|---|---|---|"]
+    for r in rows:
+        if r["outcome"] == "finished":
+            lines.append(
+                f"| {r['case']} | {r['what']} | finished | {r['cycles']} "
+                f"| {r['error_vs_vdi'] * 100:.1f} % | {r['oscillation']:.1f} / "
+                f"{r['oscillation_raw']:.1f} | {r['min_scaled_jacobian']:.3f} "
+                f"| {r['max_pressure_MPa']:.0f} | {r['iterations']} | {r['retries']} "
+                f"| {r['wall_s']:.0f} |")
+        else:
+            lines.append(f"| {r['case']} | {r['what']} | {r['outcome']} | | | | | | | "
+                         f"| {r['wall_s']:.0f} |")
+    (HERE / "hard_cases.md").write_text("\n".join(lines) + "\n")
+    print("\n".join(lines))
+
+
+if __name__ == "__main__":
+    main()

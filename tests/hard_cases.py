@@ -1,0 +1,62 @@
+"""Hard cases for the wear loop (issue 5), shared by tests/test_hard_cases.py (coarse, in
+CI) and benchmarks/hard_cases.py (which writes the measured table)."""
+
+from __future__ import annotations
+
+from collections.abc import Callable
+from dataclasses import dataclass, replace
+
+from _paths import CASES
+
+from gearwear_ccx.case import Case, load_case
+
+
+@dataclass(frozen=True)
+class HardCase:
+    name: str
+    what: str
+    make: Callable[[], Case]
+    cycle_divisor: int  # dN = N / cycle_divisor
+
+
+def _seed(cycles: int = 300_000, **wear) -> Case:
+    case = load_case(CASES / "seed_pom_steel.toml")
+    w = replace(case.wear, band_step_fraction=1.0, **wear)
+    return replace(case, cycles=cycles, wear=w)
+
+
+def _with_mesh(case: Case, **mesh) -> Case:
+    return replace(case, mesh=replace(case.mesh, **mesh))
+
+
+def _rounded_tips(case: Case, radius_mm: float) -> Case:
+    pair = case.pair
+    return replace(case, pair=replace(
+        pair, pinion=replace(pair.pinion, tip_edge_radius_mm=radius_mm),
+        gear=replace(pair.gear, tip_edge_radius_mm=radius_mm)))
+
+
+def _shipped(name: str) -> Case:
+    case = load_case(CASES / f"{name}.toml")
+    return replace(case, wear=replace(case.wear, band_step_fraction=1.0))
+
+
+HARD_CASES = [
+    HardCase("large-dN", "dN = N with a geometry update: 2.4 element sizes of wear in one "
+             "BDM step", lambda: _seed(1_000_000), 1),
+    HardCase("no-smoothing", "smoothing off over 3 updates (seed Fig. 11)",
+             lambda: _seed(smoothing_passes=0), 3),
+    HardCase("smoothing", "the same with the default smoothing, for comparison",
+             lambda: _seed(), 3),
+    HardCase("fine-contact-mesh", "contact elements 2x finer (0.025 mm)",
+             lambda: _with_mesh(_seed(), contact_size_mm=0.025), 3),
+    HardCase("high-load", "twice the seed torque",
+             lambda: replace(_seed(), torque_Nm=32.0), 3),
+    HardCase("rounded-tips", "tip corners rounded 0.25 mm (no sharp corner contact)",
+             lambda: _rounded_tips(_seed(), 0.25), 3),
+    HardCase("polymer-polymer", "POM pinion against a PA66 gear (elastic master)",
+             lambda: _shipped("pom_pa66_17x34"), 1),
+    HardCase("shifted-unequal", "20x45 teeth, x = +0.3/-0.1, working pressure angle 20.9 deg",
+             lambda: _shipped("pom_steel_shifted_20x45"), 1),
+]
+
