@@ -59,9 +59,13 @@ def main() -> None:
     band = p20["in_band"].to_numpy()
     l2_change = relative_l2(p20["g_mm"].to_numpy(), p10["wear_mm"].to_numpy(),
                             p20["wear_mm"].to_numpy(), band)
+    band_max10 = float(p10["wear_mm"][band].max())
+    band_max20 = float(p20["wear_mm"][band].max())
+    band_max_change = abs(band_max10 - band_max20) / band_max20
     machine = f"{platform.processor() or platform.machine()}, {os.cpu_count()} cores"
     result = {"machine": machine, "jobs": args.jobs, "ccx": ccx.version, "runs": rows,
-              "dN_N10_vs_N20": {"max_wear_change": max_change, "profile_l2_change": l2_change}}
+              "dN_N10_vs_N20": {"max_wear_change": max_change, "profile_l2_change": l2_change,
+                                "band_max_wear_change": band_max_change}}
     (HERE / f"{args.name}.json").write_text(json.dumps(result, indent=2))
     lines = [
         f"# {case.name}: Model 1, Model 2 and dN = N/20 at the default settings",
@@ -81,11 +85,14 @@ def main() -> None:
     lines += [
         "",
         f"Cycle-increment convergence (seed Fig. 9): from dN = N/10 to N/20 the maximum wear "
-        f"changes by {max_change * 100:.2f} % and the profile in the band by "
+        f"over the flank changes by {max_change * 100:.2f} %, the maximum in the band by "
+        f"{band_max_change * 100:.2f} % and the profile in the band by "
         f"{l2_change * 100:.2f} % (relative L2).",
         "",
         "The error against VDI 2736 grows with geometry updates by design: the worn flank "
-        "carries less load near the root and sees sliding at the pitch point (seed Sec. 3).",
+        "carries less load near the root and sees sliding at the pitch point (seed Sec. 3). "
+        "The band is the path A..E without its outer 10 % at each end and +-5 % around C; "
+        "the maximum over the whole flank sits at the gear tip's corner contact near A.",
     ]
     (HERE / f"{args.name}.md").write_text("\n".join(lines) + "\n")
     print("\n".join(lines))

@@ -70,7 +70,7 @@ class WearSettings:
 
     cycle_increments: tuple[int, ...] = ()  # empty: (N, N/10) - Model 1 and Model 2
     smoothing_passes: int = 1
-    smoothing: str = "neighbours"  # seed eq. 6; "binomial" also damps node-to-node waves
+    smoothing: str = "binomial"  # damps node-to-node waves; "neighbours": seed eq. 6
     band_step_fraction: float = 0.75  # positions: band moves this many half-widths
     stagger_positions: bool = True  # shift the position grid from cycle to cycle
     quadrature: str = "transport"  # or "prepomax"
@@ -233,7 +233,7 @@ SCHEMA: dict[str, dict[str, tuple[Checker, Any]]] = {
     "wear": {
         "cycle_increments": (_int_list, ()),
         "smoothing_passes": (_integer(0, 1000), 1),
-        "smoothing": (_string(("neighbours", "binomial")), "neighbours"),
+        "smoothing": (_string(("neighbours", "binomial")), "binomial"),
         "band_step_fraction": (_number(0.05, 4.0), 0.75),
         "stagger_positions": (_boolean, True),
         "quadrature": (_string(("transport", "prepomax")), "transport"),

@@ -56,7 +56,10 @@ HARD_CASES = [
              lambda: _rounded_tips(_seed(), 0.25), 3),
     HardCase("polymer-polymer", "POM pinion against a PA66 gear (elastic master)",
              lambda: _shipped("pom_pa66_17x34"), 1),
-    HardCase("shifted-unequal", "20x45 teeth, x = +0.3/-0.1, working pressure angle 20.9 deg",
+    HardCase("shifted-unequal", "20x45 teeth, x = +0.3/-0.1, working pressure angle 20.9 "
+             "deg, dN = N: 0.25 mm of wear (8 element sizes) in one update",
              lambda: _shipped("pom_steel_shifted_20x45"), 1),
+    HardCase("shifted-unequal-N/4", "the same pair in 4 updates",
+             lambda: _shipped("pom_steel_shifted_20x45"), 4),
 ]
 

@@ -1,0 +1,75 @@
+"""Hard cases of the wear loop at coarse settings: each one's measured behaviour
+(benchmarks/hard_cases.md) is asserted, so a change that makes one worse shows here."""
+
+import os
+
+import pandas as pd
+import pytest
+from hard_cases import HARD_CASES
+
+from gearwear_ccx.errors import MeshError
+from gearwear_ccx.pipeline import RunOptions, run_wear
+from gearwear_ccx.solver import find_ccx
+
+pytestmark = pytest.mark.ccx
+CASES = {hc.name: hc for hc in HARD_CASES}
+
+
+@pytest.fixture(scope="module")
+def ccx():
+    return find_ccx(None, os.environ)
+
+
+def _run(name, ccx, tmp_path):
+    hc = CASES[name]
+    case = hc.make()
+    summary = run_wear(case, RunOptions(cycle_increment=case.cycles // hc.cycle_divisor),
+                       tmp_path, ccx)
+    return summary, pd.read_csv(tmp_path / "history.csv")
+
+
+def test_large_increment_keeps_the_mesh(ccx, tmp_path):
+    """2.4 element sizes of wear in one BDM step: the mesh keeps its initial quality."""
+    summary, hist = _run("large-dN", ccx, tmp_path)
+    assert hist["min_scaled_jacobian"].min() > 0.4  # measured 0.473
+    assert summary.error_vs_vdi["relative_l2_band"] < 0.12  # measured 8.7 %
+
+
+@pytest.mark.parametrize("name", ["no-smoothing", "smoothing"])
+def test_three_updates_with_and_without_smoothing(ccx, tmp_path, name):
+    summary, hist = _run(name, ccx, tmp_path)
+    assert summary.error_vs_vdi["relative_l2_band"] < 0.10  # measured 7.5 %
+    last = hist.iloc[-1]
+    assert last["oscillation_ratio"] < 20.0  # measured 10.1 / 10.2
+    if name == "smoothing":
+        assert last["oscillation_ratio"] < last["oscillation_ratio_raw"]  # 10.2 < 13.5
+    else:
+        assert last["oscillation_ratio"] == pytest.approx(last["oscillation_ratio_raw"])
+
+
+def test_high_load(ccx, tmp_path):
+    summary, hist = _run("high-load", ccx, tmp_path)
+    assert summary.error_vs_vdi["relative_l2_band"] < 0.15  # measured 11.6 %
+    assert hist["retries"].sum() == 0
+
+
+def test_rounded_tips_remove_the_corner_peaks(ccx, tmp_path):
+    """Sharp tips: 450-620 MPa corner peaks over three updates; rounded 0.25 mm: ~220."""
+    summary, hist = _run("rounded-tips", ccx, tmp_path)
+    assert hist["max_pressure_MPa"].max() < 300.0
+    assert summary.error_vs_vdi["relative_l2_band"] < 0.10  # measured 8.1 %
+
+
+def test_polymer_pair_with_an_elastic_master(ccx, tmp_path):
+    summary, hist = _run("polymer-polymer", ccx, tmp_path)
+    assert summary.rigid_master is False
+    assert summary.error_vs_vdi["relative_l2_band"] < 0.15  # measured 11.1 %
+    assert hist["min_scaled_jacobian"].min() > 0.1
+
+
+def test_wear_of_many_element_sizes_stops_with_a_diagnosis(ccx, tmp_path):
+    """The shifted 20x45 pair wears 0.25 mm (8 contact element sizes) near A: the BDM
+    inverts an element, and the run stops naming it and what to change."""
+    with pytest.raises(MeshError, match=r"inverted.*(cycle|contact mesh)"):
+        _run("shifted-unequal", ccx, tmp_path)
+    assert (tmp_path / "run.json").is_file()
