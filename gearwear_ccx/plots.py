@@ -19,6 +19,18 @@ from .vdi2736 import VdiResult  # noqa: E402
 _EDGES = {3: [(0, 1), (1, 2), (2, 0)], 4: [(0, 1), (1, 2), (2, 3), (3, 0)]}
 
 
+def _save(fig, path: Path) -> Path:
+    fig.tight_layout()
+    fig.savefig(path, dpi=150)
+    plt.close(fig)
+    return path
+
+
+def _flank_rows(profile):
+    """Rows of a wear.csv profile on the involute (VDI defined there), ordered by g."""
+    return profile[np.isfinite(profile["vdi_wear_mm"])].sort_values("g_mm")
+
+
 def _element_segments(gm: GearMesh) -> np.ndarray:
     """Element edges as straight segments through the mid-side nodes where present."""
     segs = []
@@ -74,10 +86,7 @@ def plot_pair_mesh(pair_mesh: PairMesh, geo: PairGeometry, path: str | Path,
     axes[1].set_title(f"contact zone: {counts['elements']} elements, {counts['nodes']} "
                       f"nodes; fine {pair_mesh.settings.contact_size_mm:g} mm on the "
                       "active flanks (red)", fontsize=9)
-    fig.tight_layout()
-    fig.savefig(path, dpi=150)
-    plt.close(fig)
-    return path
+    return _save(fig, path)
 
 
 def plot_vdi_wear(result: VdiResult, geo: PairGeometry, path: str | Path,
@@ -98,10 +107,7 @@ def plot_vdi_wear(result: VdiResult, geo: PairGeometry, path: str | Path,
     ax.set_ylabel("wear depth / um")
     ax.set_title(title or f"VDI 2736 wear of the pinion after {result.cycles:,} cycles")
     ax.legend(fontsize=8)
-    fig.tight_layout()
-    fig.savefig(path, dpi=150)
-    plt.close(fig)
-    return path
+    return _save(fig, path)
 
 
 def plot_run(case, out_dir: str | Path, model_dirs: list[Path]) -> list[Path]:
@@ -117,24 +123,20 @@ def plot_run(case, out_dir: str | Path, model_dirs: list[Path]) -> list[Path]:
         return written
     fig, ax = plt.subplots(figsize=(8, 4.5))
     first = next(iter(profiles.values()))
-    flank = first[np.isfinite(first["vdi_wear_mm"])].sort_values("g_mm")
+    flank = _flank_rows(first)
     ax.plot(flank["g_mm"], flank["vdi_wear_mm"] * 1e3, "k--", label="VDI 2736 (eq. 7)")
     for name, prof in profiles.items():
-        p = prof[np.isfinite(prof["vdi_wear_mm"])].sort_values("g_mm")
+        p = _flank_rows(prof)
         ax.plot(p["g_mm"], p["wear_mm"] * 1e3, label=f"FE, {name.replace('_', ' = ')}")
     ax.set_xlabel("g: distance from T1 along the line of action / mm")
     ax.set_ylabel("wear depth / um")
     ax.set_title(f"{case.name}: wear after {case.cycles:,} cycles, FE against VDI 2736")
     ax.legend(fontsize=8)
-    fig.tight_layout()
-    path = out_dir / "wear_vs_vdi.png"
-    fig.savefig(path, dpi=150)
-    plt.close(fig)
-    written.append(path)
+    written.append(_save(fig, out_dir / "wear_vs_vdi.png"))
 
     fig, ax = plt.subplots(figsize=(8, 4.5))
     for name, prof in profiles.items():
-        p = prof[np.isfinite(prof["vdi_wear_mm"])].sort_values("g_mm")
+        p = _flank_rows(prof)
         line, = ax.plot(p["g_mm"], p["wear_mm"] * 1e3, label=f"{name}: smoothed (applied)")
         ax.plot(p["g_mm"], p["wear_raw_mm"] * 1e3, ":", color=line.get_color(),
                 label=f"{name}: without smoothing")
@@ -142,11 +144,7 @@ def plot_run(case, out_dir: str | Path, model_dirs: list[Path]) -> list[Path]:
     ax.set_ylabel("wear depth / um")
     ax.set_title("with and without smoothing")
     ax.legend(fontsize=8)
-    fig.tight_layout()
-    path = out_dir / "smoothing.png"
-    fig.savefig(path, dpi=150)
-    plt.close(fig)
-    written.append(path)
+    written.append(_save(fig, out_dir / "smoothing.png"))
 
     for d in model_dirs:
         prof = profiles.get(d.name)
@@ -162,9 +160,5 @@ def plot_run(case, out_dir: str | Path, model_dirs: list[Path]) -> list[Path]:
         ax.set_aspect("equal")
         ax.legend(fontsize=8)
         ax.set_title(f"{d.name}: worn against original flank")
-        fig.tight_layout()
-        path = d / "worn_tooth.png"
-        fig.savefig(path, dpi=150)
-        plt.close(fig)
-        written.append(path)
+        written.append(_save(fig, d / "worn_tooth.png"))
     return written

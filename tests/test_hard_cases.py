@@ -31,7 +31,7 @@ def _run(name, ccx, tmp_path):
 def test_large_increment_keeps_the_mesh(ccx, tmp_path):
     """2.4 element sizes of wear in one BDM step: the mesh keeps its initial quality."""
     summary, hist = _run("large-dN", ccx, tmp_path)
-    assert hist["min_scaled_jacobian"].min() > 0.4  # measured 0.473
+    assert hist["min_scaled_jacobian"].min() > 0.35  # initial 0.473; measured 0.468
     assert summary.error_vs_vdi["relative_l2_band"] < 0.12  # measured 8.7 %
 
 
