@@ -101,13 +101,8 @@ def write_mesh_inp(pair_mesh: PairMesh, case_name: str, path: str | Path) -> Pat
     return path
 
 
-def surface_name(gm: GearMesh, key: str) -> str:
-    """Name of an element-face surface in the decks (sets and surfaces kept apart)."""
-    return gm.set_name(key) + "_S"
-
-
 __all__ = ["PLANE_STRAIN_TYPES", "PositionDeck", "render_gear_meshes", "render_mesh",
-           "render_position_deck", "surface_name", "template_environment", "write_mesh_inp"]
+           "render_position_deck", "template_environment", "write_mesh_inp"]
 
 
 

@@ -498,10 +498,6 @@ def tooth_half_profile(gear: GearGeometry, n_involute: int = 40, n_fillet: int =
                         tip=to_ccw_side(tip_right))
 
 
-def _polar(points: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    return np.hypot(points[:, 0], points[:, 1]), np.arctan2(points[:, 1], points[:, 0])
-
-
 def sector_outline(gear: GearGeometry, n_teeth: int, rim_radius_mm: float,
                    teeth_offset: int = 0, active_from_radius_mm: float | None = None,
                    **resolution: int) -> list[OutlineCurve]:

@@ -30,7 +30,7 @@ from . import __version__
 from .bdm import bdm_ccx, check_mesh_valid, min_scaled_jacobian, move_mesh
 from .case import Case
 from .deck import PositionDeck, render_gear_meshes, render_position_deck
-from .errors import InputError, MeshError, SolverError
+from .errors import InputError, MeshError
 from .geometry import PairGeometry, pair_geometry
 from .mesh import GearMesh, PairMesh, mesh_pair
 from .results import read_dat_nodes, read_frd
@@ -680,5 +680,5 @@ def wear_profile(scene: _Scene, geo: PairGeometry, chains: list[SurfaceChain],
     return pd.concat(frames, ignore_index=True)
 
 
-__all__ = ["RunOptions", "RunSummary", "build_scene", "pass_positions", "run_wear",
-           "solve_pass", "wear_profile", "SolverError"]
+__all__ = ["RunOptions", "RunSummary", "build_scene", "check_stability", "pass_fields",
+           "pass_positions", "run_wear", "solve_pass", "wear_profile"]
