@@ -40,30 +40,30 @@ def test_three_updates_with_and_without_smoothing(ccx, tmp_path, name):
     summary, hist = _run(name, ccx, tmp_path)
     assert summary.error_vs_vdi["relative_l2_band"] < 0.10  # measured 7.5 %
     last = hist.iloc[-1]
-    assert last["oscillation_ratio"] < 20.0  # measured 10.1 / 10.2
+    assert last["oscillation_ratio"] < 20.0  # measured 10.1 off, 1.6 on
     if name == "smoothing":
-        assert last["oscillation_ratio"] < last["oscillation_ratio_raw"]  # 10.2 < 13.5
+        assert last["oscillation_ratio"] < last["oscillation_ratio_raw"]  # 1.6 < 2.3
     else:
         assert last["oscillation_ratio"] == pytest.approx(last["oscillation_ratio_raw"])
 
 
 def test_high_load(ccx, tmp_path):
     summary, hist = _run("high-load", ccx, tmp_path)
-    assert summary.error_vs_vdi["relative_l2_band"] < 0.15  # measured 11.6 %
+    assert summary.error_vs_vdi["relative_l2_band"] < 0.15  # measured 11.9 %
     assert hist["retries"].sum() == 0
 
 
 def test_rounded_tips_remove_the_corner_peaks(ccx, tmp_path):
-    """Sharp tips: 450-620 MPa corner peaks over three updates; rounded 0.25 mm: ~220."""
+    """Sharp tips: 490-620 MPa corner peaks over three updates; rounded 0.25 mm: 229."""
     summary, hist = _run("rounded-tips", ccx, tmp_path)
     assert hist["max_pressure_MPa"].max() < 300.0
-    assert summary.error_vs_vdi["relative_l2_band"] < 0.10  # measured 8.1 %
+    assert summary.error_vs_vdi["relative_l2_band"] < 0.10  # measured 8.0 %
 
 
 def test_polymer_pair_with_an_elastic_master(ccx, tmp_path):
     summary, hist = _run("polymer-polymer", ccx, tmp_path)
     assert summary.rigid_master is False
-    assert summary.error_vs_vdi["relative_l2_band"] < 0.15  # measured 11.1 %
+    assert summary.error_vs_vdi["relative_l2_band"] < 0.15  # measured 10.9 %
     assert hist["min_scaled_jacobian"].min() > 0.1
 
 
