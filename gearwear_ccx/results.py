@@ -456,85 +456,75 @@ def read_dat_contact(path: str | Path) -> list[DatContactBlock]:
     """
     path = Path(path)
     blocks: list[DatContactBlock] = []
-    current: dict | None = None
-
-    def finish() -> None:
-        if current is None:
-            return
-        n = len(current["rows"])
-        ncomp = len(current["components"])
-        ints = np.asarray(current["ids"], dtype=np.int64).reshape(n, 2)
-        values = np.asarray(current["rows"], dtype=float).reshape(n, ncomp)
-        for arr in (ints, values):
-            arr.setflags(write=False)
-        blocks.append(
-            DatContactBlock(
-                time=current["time"],
-                quantity=current["quantity"],
-                key=_DAT_KEYS.get(current["quantity"], current["quantity"].upper()),
-                components=current["components"],
-                element_ids=ints[:, 0],
-                face_ids=ints[:, 1],
-                values=values,
-            )
-        )
-
-    with _open_checked(path, ".dat file") as fh:
-        for line_no, line in enumerate(fh, start=1):
-            m = _DAT_HEADER.match(line)
-            if m:
-                finish()
-                columns = [c.strip() for c in m.group("columns").split(",")]
-                n_int = 2 if "+" in columns[0] else 1  # "slave element+face" or "slave node"
-                try:
-                    time = _dat_float(m.group("time"))
-                except ValueError:
-                    raise ResultsError(
-                        f"{path}, line {line_no}: unreadable time in {line.strip()!r}"
-                    ) from None
-                current = {
-                    "quantity": m.group("quantity").strip().lower(),
-                    "components": tuple(c.lower() for c in columns[1:]),
-                    "n_int": n_int,
-                    "time": time,
-                    "ids": [],
-                    "rows": [],
-                    "started": False,
-                }
-                continue
-            if current is None:
-                continue
-            tokens = line.split()
-            if not tokens:
-                if current["started"]:
-                    finish()
-                    current = None
-                continue
-            if not tokens[0].lstrip("-").isdigit():
-                finish()  # another table starts (displacements, totals, ...)
-                current = None
-                continue
-            n_int = current["n_int"]
-            ncomp = len(current["components"])
+    for m, line_no, rows in _dat_tables(path, _DAT_HEADER):
+        columns = [c.strip() for c in m.group("columns").split(",")]
+        n_int = 2 if "+" in columns[0] else 1  # "slave element+face" or "slave node"
+        quantity = m.group("quantity").strip().lower()
+        components = tuple(c.lower() for c in columns[1:])
+        try:
+            time = _dat_float(m.group("time"))
+        except ValueError:
+            raise ResultsError(
+                f"{path}, line {line_no}: unreadable time in {m.group(0).strip()!r}"
+            ) from None
+        ids, values = [], []
+        for row_no, tokens in rows:
             try:
-                if len(tokens) != n_int + ncomp:
-                    raise ValueError(f"{len(tokens)} fields, expected {n_int + ncomp}")
-                ids = [int(t) for t in tokens[:n_int]]
-                row = [_dat_float(t) for t in tokens[n_int:]]
+                if len(tokens) != n_int + len(components):
+                    raise ValueError(f"{len(tokens)} fields, expected {n_int + len(components)}")
+                row_ids = [int(t) for t in tokens[:n_int]]
+                values.append([_dat_float(t) for t in tokens[n_int:]])
             except ValueError as exc:
                 raise ResultsError(
-                    f"{path}, line {line_no}: bad row in the {current['quantity']} table "
+                    f"{path}, line {row_no}: bad row in the {quantity} table "
                     f"({exc}); the file is truncated or not from ccx: rerun ccx"
                 ) from None
-            current["ids"].append(ids if n_int == 2 else [ids[0], 0])
-            current["rows"].append(row)
-            current["started"] = True
-        finish()
+            ids.append(row_ids if n_int == 2 else [row_ids[0], 0])
+        ints = np.asarray(ids, dtype=np.int64).reshape(len(ids), 2)
+        vals = np.asarray(values, dtype=float).reshape(len(ids), len(components))
+        for arr in (ints, vals):
+            arr.setflags(write=False)
+        blocks.append(DatContactBlock(
+            time=time, quantity=quantity, key=_DAT_KEYS.get(quantity, quantity.upper()),
+            components=components, element_ids=ints[:, 0], face_ids=ints[:, 1], values=vals,
+        ))
     if not blocks:
         raise ResultsError(
             f"no contact print in {path}: add *CONTACT PRINT with CDIS, CSTR to the step"
         )
     return blocks
+
+
+def _dat_tables(path: Path, header: re.Pattern[str]
+                ) -> Iterator[tuple[re.Match[str], int, list[tuple[int, list[str]]]]]:
+    """Tables of a .dat whose header line matches ``header``: (header match, its line
+    number, rows as (line number, tokens)). A table ends at a blank line once its rows
+    have started, at a line that does not start with an integer (another table), at the
+    next header, or at the end of the file; it may have no rows."""
+    current: tuple[re.Match[str], int, list[tuple[int, list[str]]]] | None = None
+    with _open_checked(path, ".dat file") as fh:
+        for line_no, line in enumerate(fh, start=1):
+            m = header.match(line)
+            if m:
+                if current is not None:
+                    yield current
+                current = (m, line_no, [])
+                continue
+            if current is None:
+                continue
+            tokens = line.split()
+            if not tokens:
+                if current[2]:
+                    yield current
+                    current = None
+                continue
+            if not tokens[0].lstrip("-").isdigit():
+                yield current
+                current = None
+                continue
+            current[2].append((line_no, tokens))
+    if current is not None:
+        yield current
 
 
 _DAT_NODE_HEADER = re.compile(
@@ -560,41 +550,13 @@ def read_dat_nodes(path: str | Path, set_name: str | None = None) -> list[DatNod
     0.1E+01`` followed by ``node v1 v2 v3`` rows), in file order; optionally one set only."""
     path = Path(path)
     blocks: list[DatNodeBlock] = []
-    current: dict | None = None
-
-    def finish() -> None:
-        if current is None:
-            return
-        ids = np.asarray(current["ids"], dtype=np.int64)
-        vals = np.asarray(current["rows"], dtype=float).reshape(len(ids), -1)
-        if set_name is None or current["set"] == set_name.upper():
-            blocks.append(DatNodeBlock(current["time"], current["quantity"], current["set"],
-                                       current["components"], ids, vals))
-
-    with _open_checked(path, ".dat file") as fh:
-        for line in fh:
-            m = _DAT_NODE_HEADER.match(line)
-            if m:
-                finish()
-                current = {"time": _dat_float(m.group("time")),
-                           "quantity": m.group("quantity").strip(),
-                           "set": m.group("set").upper(),
-                           "components": tuple(c.strip() for c in m.group("columns").split(",")),
-                           "ids": [], "rows": []}
-                continue
-            if current is None:
-                continue
-            tokens = line.split()
-            if not tokens:
-                if current["ids"]:
-                    finish()
-                    current = None
-                continue
-            if not tokens[0].isdigit():
-                finish()
-                current = None
-                continue
-            current["ids"].append(int(tokens[0]))
-            current["rows"].append([_dat_float(t) for t in tokens[1:]])
-    finish()
+    for m, _, rows in _dat_tables(path, _DAT_NODE_HEADER):
+        if set_name is not None and m.group("set").upper() != set_name.upper():
+            continue
+        ids = np.asarray([int(tokens[0]) for _, tokens in rows], dtype=np.int64)
+        vals = np.asarray([[_dat_float(t) for t in tokens[1:]] for _, tokens in rows],
+                          dtype=float).reshape(len(ids), -1)
+        blocks.append(DatNodeBlock(
+            _dat_float(m.group("time")), m.group("quantity").strip(), m.group("set").upper(),
+            tuple(c.strip() for c in m.group("columns").split(",")), ids, vals))
     return blocks

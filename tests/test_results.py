@@ -436,3 +436,20 @@ def test_dat_fortran_three_digit_exponent(tmp_path):
     path.write_text(text)
     (table,) = read_dat_contact(path)
     assert table.values[0] == pytest.approx([10.0, 2.0e-100, -0.3], rel=1e-12)
+
+
+def test_dat_node_print_tables():
+    """read_dat_nodes gives the *NODE PRINT tables of the reference .dat, per set and time,
+    equal to an independent reading (helper above) and to DISP in the .frd."""
+    from gearwear_ccx.results import read_dat_nodes
+
+    blocks = [b for b in read_dat_nodes(DAT, "NPRINT") if b.quantity == "displacements"]
+    expected = _node_prints("displacements")
+    assert [b.time for b in blocks] == sorted(expected)
+    for b in blocks:
+        rows = expected[b.time]
+        assert b.components == ("vx", "vy", "vz")
+        assert np.array_equal(b.node_ids, rows[:, 0].astype(int))
+        assert np.allclose(b.values, rows[:, 1:])
+    assert all(b.set_name == "NPRINT" for b in blocks)
+    assert read_dat_nodes(DAT, "NO_SUCH_SET") == []
