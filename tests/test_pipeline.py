@@ -130,7 +130,7 @@ def test_geometry_update_moves_the_flank(seed, ccx, tmp_path):
     applied = prof[["wear_x_mm", "wear_y_mm"]].to_numpy()
     assert np.max(np.abs(moved - applied)) < 1e-6  # BDM moved the flank by the wear
     assert np.all(hist["min_scaled_jacobian"] > 0.3)
-    assert prof["wear_mm"].max() == pytest.approx(w2)
+    assert prof["wear_mm"].max() == pytest.approx(w2, rel=1e-5)  # history.csv: 6 digits
 
 
 def test_relative_l2_definition():
