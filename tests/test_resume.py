@@ -78,3 +78,16 @@ def test_resume_with_another_case_is_refused(tmp_path):
     res = _run(other, out, "--resume")
     assert res.returncode == 2
     assert "different case" in res.stderr and "Traceback" not in res.stderr
+
+
+def test_paths_with_spaces_and_non_ascii(tmp_path):
+    """ccx only ever sees the job name, so case and run folders may contain spaces and
+    non-ASCII characters."""
+    folder = tmp_path / "case folder ü"
+    folder.mkdir()
+    case = _case(folder, cycles=100_000)
+    out = folder / "runs with spaces" / "Lauf ä"
+    res = _run(case, out)
+    assert res.returncode == 0, res.stderr
+    prof = pd.read_csv(out / "dN_100000" / "wear.csv")
+    assert prof["wear_mm"].max() > 0.0
