@@ -81,7 +81,7 @@ class PositionResult:
     master_displacement: dict[int, tuple[float, float]]
     iterations: int
     wall_s: float
-    retried: bool
+    attempts: int  # ccx runs this position took (more than 1: diverged and retried)
 
 
 @dataclass
@@ -230,7 +230,6 @@ def _position_result(scene: _Scene, pos: Position, pinion: GearMesh, work: Path,
     # leaves it open and the load step singular, too large only costs iterations. On
     # divergence, retry with a larger angle and smaller increments (bounded).
     attempts = [(1.0, 1.0), (1.5, 0.5), (2.5, 0.25)] if opts.retry_divergence else [(1.0, 1.0)]
-    retried = False
     for attempt, (angle_factor, increment) in enumerate(attempts):
         spec = PositionDeck(
             case_name=case.name, position=pos.index, roll_rad=pos.roll_rad, g_mm=pos.g_mm,
@@ -252,7 +251,6 @@ def _position_result(scene: _Scene, pos: Position, pinion: GearMesh, work: Path,
         except SolverDivergence:
             if attempt == len(attempts) - 1:
                 raise
-            retried = True
             if progress:
                 progress(f"  position {pos.index}: diverged, retrying with increments of "
                          f"{attempts[attempt + 1][1]:g} and a larger start angle")
@@ -272,7 +270,7 @@ def _position_result(scene: _Scene, pos: Position, pinion: GearMesh, work: Path,
     if not opts.keep_work:
         shutil.rmtree(work, ignore_errors=True)
     return PositionResult(pos, angle, {n: p for n, p in pressure.items() if n in slave_ids},
-                          slave_u, master_u, run.n_iterations, run.wall_s, retried)
+                          slave_u, master_u, run.n_iterations, run.wall_s, attempt + 1)
 
 
 START_ANGLE_MARGIN = 1.2  # start the contact step a little past the expected angle
@@ -292,12 +290,11 @@ def solve_pass(scene: _Scene, pinion: GearMesh, positions: list[Position], work:
     results: list[PositionResult] = []
     estimate = initial_angle_guess(scene.case, scene.geo)
     jobs = max(1, opts.jobs)
-    hint = angle_hint
     with ThreadPoolExecutor(max_workers=jobs) as pool:
         for start in range(0, len(positions), jobs):
             batch = positions[start:start + jobs]
-            if hint is not None:
-                base = [float(np.interp(p.g_mm, *hint)) for p in batch]
+            if angle_hint is not None:
+                base = [float(np.interp(p.g_mm, *angle_hint)) for p in batch]
             elif results:
                 base = [results[-1].angle_rad] * len(batch)
             else:
@@ -321,9 +318,10 @@ def _chain_xy(mesh: GearMesh, chain: SurfaceChain) -> np.ndarray:
     return mesh.coordinates[np.searchsorted(mesh.node_ids, chain.node_ids)]
 
 
-def pass_fields(scene: _Scene, pinion: GearMesh,
-                results: list[PositionResult]) -> list[PassField]:
-    """Pressure and master coordinate of every slave chain node at every position."""
+def pass_fields(scene: _Scene, pinion: GearMesh, results: list[PositionResult],
+                chains: list[SurfaceChain] | None = None) -> list[PassField]:
+    """Pressure and master coordinate of the nodes of each slave chain (default: all) at
+    every position."""
     geo = scene.geo
     z1, z2 = geo.pinion.teeth, geo.gear.teeth
     gear = scene.gear
@@ -332,7 +330,7 @@ def pass_fields(scene: _Scene, pinion: GearMesh,
         xy0 = _chain_xy(gear, mc)
         masters.append((mc, xy0, mc.arc_length(xy0)))
     fields = []
-    for chain in scene.slave_chains:
+    for chain in scene.slave_chains if chains is None else chains:
         xy_body = _chain_xy(pinion, chain)
         s = chain.arc_length(xy_body)
         n_pos, n = len(results), len(chain.node_ids)
@@ -532,18 +530,20 @@ def run_wear(case: Case, opts: RunOptions, out_dir: Path, ccx: CcxInfo,
                              ccx, opts, progress, label, hint)
         hint = (np.array([r.position.g_mm for r in results]),
                 np.array([r.angle_rad for r in results]))
-        ccx_runs += len(results) + sum(r.retried for r in results)
-        fields = pass_fields(scene, pinion, results)
+        pass_runs = sum(r.attempts for r in results)
+        ccx_runs += pass_runs
         ref = scene.reference_chain
-        integral, _ = pressure_slide_integral(fields[ref], case.wear.quadrature)
+        (ref_field,) = pass_fields(scene, pinion, results, [chains[ref]])
+        integral, _ = pressure_slide_integral(ref_field, case.wear.quadrature)
         depth_ref = archard_depth(integral, kw, dn)
         smoothed = []
-        for i, (chain, fld) in enumerate(zip(chains, fields, strict=True)):
+        for i, chain in enumerate(chains):
             # every tooth goes through the same pass: the reference tooth's wear, by arc
             # length from the root end, applies to the other teeth of the sector too
-            depth = depth_ref if i == ref else np.interp(fld.s_mm, fields[ref].s_mm,
-                                                         depth_ref)
-            normals = outward_normals(pinion, chain, _chain_xy(pinion, chain))
+            xy = _chain_xy(pinion, chain)
+            depth = depth_ref if i == ref else np.interp(chain.arc_length(xy),
+                                                         ref_field.s_mm, depth_ref)
+            normals = outward_normals(pinion, chain, xy)
             raw[i] = raw[i] - depth[:, None] * normals
             smoothed.append(smooth(raw[i], chain, case.wear.smoothing_passes,
                                    case.wear.smoothing))
@@ -573,7 +573,7 @@ def run_wear(case: Case, opts: RunOptions, out_dir: Path, ccx: CcxInfo,
         osc, osc_raw = oscillation_ratios(profile, scene.reference_chain)
         rec = CycleRecord(
             cycle=cycle, cycles_done=cycle * dn, positions=len(positions),
-            ccx_runs=len(results) + 1, ccx_wall_s=sum(r.wall_s for r in results),
+            ccx_runs=pass_runs + 1, ccx_wall_s=sum(r.wall_s for r in results),
             iterations=sum(r.iterations for r in results),
             max_wear_mm=float(np.max(np.linalg.norm(disp_prescribed, axis=1))),
             max_wear_raw_mm=float(max(np.max(np.linalg.norm(r_, axis=1)) for r_ in raw)),
@@ -582,7 +582,7 @@ def run_wear(case: Case, opts: RunOptions, out_dir: Path, ccx: CcxInfo,
             wall_s=time.perf_counter() - t_cycle, error_vs_vdi=err,
             oscillation_ratio=osc, oscillation_ratio_raw=osc_raw,
             max_pressure_MPa=max(max(r.pressure.values(), default=0.0) for r in results),
-            retries=sum(r.retried for r in results),
+            retries=sum(r.attempts > 1 for r in results),
         )
         history.append(rec)
         profile.to_csv(out_dir / "wear.csv.tmp", index=False, float_format="%.9g")
