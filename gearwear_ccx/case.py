@@ -62,6 +62,7 @@ class MeshSettings:
     active_margin_mm: float = 0.3  # fine band reaches this far beyond the path of contact
     fine_depth_mm: float = 0.3  # depth below the flank kept at the contact size
     grading: float = 0.3  # size growth per unit distance beyond the fine depth
+    slab_thickness_mm: float = 0.0  # > 0: one-layer 3D slab (the seed's model), else 2D
 
 
 @dataclass(frozen=True)
@@ -80,6 +81,7 @@ class WearSettings:
     friction_coefficient: float = 0.0  # only 0: the position solves are frictionless
     min_element_quality: float = 0.05  # stop when the worn mesh's scaled Jacobian drops below
     max_roughness: float = 100.0  # stop when the applied wear's roughness rises past this
+    bdm_solver: str = "ccx"  # "ccx": the BDM step as a CalculiX deck; "scipy": same solve
 
 
 @dataclass(frozen=True)
@@ -240,6 +242,7 @@ SCHEMA: dict[str, dict[str, tuple[Checker, Any]]] = {
         "active_margin_mm": (_number(0.0, unit="mm"), 0.3),
         "fine_depth_mm": (_number(0.0, unit="mm"), 0.3),
         "grading": (_number(0.05, 2.0), 0.3),
+        "slab_thickness_mm": (_number(0.0, unit="mm"), 0.0),
     },
     "wear": {
         "cycle_increments": (_int_list, ()),
@@ -254,6 +257,7 @@ SCHEMA: dict[str, dict[str, tuple[Checker, Any]]] = {
         "friction_coefficient": (_frictionless, 0.0),
         "min_element_quality": (_number(0.0, 1.0), 0.05),
         "max_roughness": (_number(0.0, lo_open=True), 100.0),
+        "bdm_solver": (_string(("ccx", "scipy")), "ccx"),
     },
     "material": {
         "youngs_modulus_MPa": (_number(0.0, lo_open=True, unit="MPa"), _REQUIRED),

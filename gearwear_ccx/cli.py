@@ -171,16 +171,20 @@ def mesh(case_path: str, out_dir: str, roll_rad: float, no_plot: bool) -> None:
                + ("" if no_plot else f", {out / 'mesh.png'}"))
 
 
-def _parse_dn(values: tuple[str, ...], case: Case) -> tuple[int, ...]:
-    """--dN values: whole numbers or N/k (a k-th of the case's cycles)."""
-    out = []
+def _parse_dn(values: tuple[str, ...], case: Case) -> tuple[int | None, ...]:
+    """--dN values: whole numbers, N/k (a k-th of the case's cycles) or auto (None)."""
+    out: list[int | None] = []
     for v in values:
         text = v.replace("_", "").strip()
+        if text.lower() == "auto":
+            out.append(None)
+            continue
         try:
             dn = case.cycles // int(text[2:]) if text.upper().startswith("N/") else int(
                 float(text))
         except ValueError:
-            raise InputError(f"--dN {v!r}: give a whole number of cycles or N/k") from None
+            raise InputError(f"--dN {v!r}: give a whole number of cycles, N/k or auto"
+                             ) from None
         if dn < 1 or case.cycles % dn:
             raise InputError(f"--dN {v}: the cycle increment must divide the case's cycles "
                              f"({case.cycles:,}); e.g. {case.cycles // 10:,} (N/10)")
@@ -193,8 +197,12 @@ def _parse_dn(values: tuple[str, ...], case: Case) -> tuple[int, ...]:
 @click.option("--out", "out_dir", required=True, type=click.Path(),
               help="Run folder; one sub-folder per cycle increment.")
 @click.option("--dN", "dn_values", multiple=True,
-              help="Cycle increment (repeatable; a number or N/k). Default: the case's "
-                   "[wear] cycle_increments, else N and N/10 (the seed's Models 1 and 2).")
+              help="Cycle increment (repeatable; a number, N/k, or auto: chosen per update "
+                   "from an error estimate). Default: the case's [wear] cycle_increments, "
+                   "else N and N/10 (the seed's Models 1 and 2).")
+@click.option("--tolerance", default=0.02, show_default=True,
+              type=click.FloatRange(0.002, 0.5),
+              help="--dN auto: relative error of the final wear profile to aim at.")
 @click.option("--jobs", default=2, show_default=True, type=click.IntRange(1, 256),
               help="ccx processes running positions in parallel.")
 @click.option("--threads", default=1, show_default=True, type=click.IntRange(1, 256),
@@ -205,10 +213,10 @@ def _parse_dn(values: tuple[str, ...], case: Case) -> tuple[int, ...]:
 @click.option("--resume", is_flag=True,
               help="Continue a killed run in --out from its last finished cycle.")
 @click.option("--quiet", is_flag=True, help="Print only the final summary.")
-def run(case_path: str, out_dir: str, dn_values: tuple[str, ...], jobs: int, threads: int,
-        ccx_path: str | None, keep_work: bool, resume: bool, quiet: bool) -> None:
+def run(case_path: str, out_dir: str, dn_values: tuple[str, ...], tolerance: float, jobs: int,
+        threads: int, ccx_path: str | None, keep_work: bool, resume: bool, quiet: bool) -> None:
     """Wear of the pinion flank over the case's load cycles with CalculiX, against VDI 2736."""
-    from .pipeline import RunOptions, run_wear
+    from .pipeline import AdaptiveIncrement, RunOptions, run_wear
     from .plots import plot_run
     from .solver import find_ccx
 
@@ -219,16 +227,20 @@ def run(case_path: str, out_dir: str, dn_values: tuple[str, ...], jobs: int, thr
         ccx = find_ccx(ccx_path, os.environ)
         increments = _parse_dn(dn_values, case) if dn_values else case.cycle_increments()
         summaries = []
-        for dn in increments:
-            sub = prepare_output_dir(out / f"dN_{dn}")
+        folders = [out / f"dN_{'auto' if dn is None else dn}" for dn in increments]
+        for dn, folder in zip(increments, folders, strict=True):
+            sub = prepare_output_dir(folder)
             opts = RunOptions(cycle_increment=dn, jobs=jobs, threads=threads,
-                              keep_work=keep_work, resume=resume)
+                              keep_work=keep_work, resume=resume,
+                              adaptive=AdaptiveIncrement(tolerance=tolerance))
             summaries.append(run_wear(case, opts, sub, ccx, progress))
-        plot_run(case, out, [out / f"dN_{dn}" for dn in increments])
+        plot_run(case, out, folders)
     except GearwearError as err:
         _fail(err)
     for s in summaries:
-        click.echo(f"{case.name} dN = {s.cycle_increment:,}: {s.n_cycles} cycles, "
+        dn_text = (f"{s.cycle_increment:,}" if isinstance(s.cycle_increment, int)
+                   else f"auto ({', '.join(f'{d:,}' for d in s.settings['cycle_increments'])})")
+        click.echo(f"{case.name} dN = {dn_text}: {s.n_cycles} cycles, "
                    f"{s.ccx_runs} ccx runs, {s.runtime_s:.1f} s; relative L2 error vs VDI 2736 "
                    f"in the band {s.error_vs_vdi['relative_l2_band'] * 100:.1f} %")
     click.echo(f"results in {out}")

@@ -22,6 +22,56 @@ from .mesh import GearMesh, PairMesh
 # Plane-strain CalculiX element for each mesh element type (quadratic quads with
 # reduced integration, as usual for contact with quadratic elements in CalculiX).
 PLANE_STRAIN_TYPES = {"tri3": "CPE3", "tri6": "CPE6", "quad4": "CPE4", "quad8": "CPE8R"}
+# One-layer 3D slab (the seed's PrePoMax model): each plane element extruded in z.
+SLAB_TYPES = {"tri3": "C3D6", "tri6": "C3D15", "quad4": "C3D8", "quad8": "C3D20R"}
+_CORNERS = {"tri3": 3, "tri6": 3, "quad4": 4, "quad8": 4}
+
+
+@dataclass(frozen=True)
+class Slab:
+    """Extrusion of the plane mesh into one layer of thickness ``thickness_mm``.
+
+    The z = 0 face keeps the plane node ids (so results map back without a table); the
+    z = t face has ids + ``offset``, the mid-thickness nodes (corner nodes of quadratic
+    elements only) ids + 2 ``offset``. The plane edge face Sk becomes the solid's side
+    face S(k+2) (faces 1 and 2 are z = 0 and z = t), as CalculiX expands plane elements.
+    """
+
+    thickness_mm: float
+    offset: int
+
+    def layer_ids(self, ids: np.ndarray, quadratic: bool, corner_ids: np.ndarray) -> np.ndarray:
+        layers = [ids, ids + self.offset]
+        if quadratic:
+            layers.append(corner_ids + 2 * self.offset)
+        return np.concatenate(layers)
+
+    def element_row(self, tname: str, row: np.ndarray) -> list[int]:
+        nc = _CORNERS[tname]
+        corners, mids = [int(n) for n in row[:nc]], [int(n) for n in row[nc:]]
+        top = [n + self.offset for n in corners]
+        if not mids:
+            return corners + top
+        return (corners + top + mids + [n + self.offset for n in mids]
+                + [n + 2 * self.offset for n in corners])
+
+
+def through_thickness(gm: GearMesh, ids: np.ndarray, slab: Slab) -> tuple[np.ndarray,
+                                                                         np.ndarray]:
+    """Slab ids of plane nodes ``ids`` on every layer, with the plane id each comes from."""
+    ids = np.asarray(ids)
+    corner_ids = np.unique(np.concatenate(
+        [conn[:, :_CORNERS[t]].ravel() for t, conn in gm.elements.items()]))
+    quadratic = any(t in ("tri6", "quad8") for t in gm.elements)
+    corners = np.intersect1d(ids, corner_ids)
+    source = np.concatenate([ids, ids] + ([corners] if quadratic else []))
+    return slab.layer_ids(ids, quadratic, corners), source
+
+
+def slab_for(gears: Sequence[GearMesh], thickness_mm: float) -> Slab:
+    """A slab whose layer offsets clear every plane id and the rotation node after them."""
+    top = max(int(gm.node_ids.max()) for gm in gears) + 2
+    return Slab(thickness_mm, 10 ** len(str(top)))
 
 
 def template_folder() -> Path:
@@ -55,36 +105,76 @@ def _id_lines(ids: Iterable[int], per_line: int = 16) -> list[str]:
     return [", ".join(arr[i:i + per_line]) for i in range(0, len(arr), per_line)]
 
 
-def _gear_context(gm: GearMesh, element_types: dict[str, str]) -> dict:
-    nodes = [(int(n), float(x), float(y))
+def _element_line(values: list[int]) -> str:
+    """An *ELEMENT data line; past 16 entries (C3D20R: id + 20 nodes) the line ends in a
+    comma and continues, the only place a trailing comma is right."""
+    head, tail = values[:16], values[16:]
+    text = ", ".join(map(str, head))
+    return text + (",\n" + ", ".join(map(str, tail)) if tail else "")
+
+
+# node sets that hold or drive nodes: in a slab they take every layer; the others
+# (contact and flank sets, read for output) stay on the z = 0 face
+_THROUGH_THICKNESS_SETS = ("NODES", "RIM", "SIDES", "BOUNDARY")
+
+
+def _gear_context(gm: GearMesh, element_types: dict[str, str], slab: Slab | None) -> dict:
+    if not np.array_equal(gm.node_ids, np.arange(gm.node_ids[0], gm.node_ids[-1] + 1)):
+        raise ValueError(f"{gm.name} node ids are not contiguous")
+    nodes = [(int(n), float(x), float(y), 0.0)
              for n, (x, y) in zip(gm.node_ids, gm.coordinates, strict=True)]
+    quadratic = any(t in ("tri6", "quad8") for t in gm.elements)
+    corner_ids = np.unique(np.concatenate(
+        [conn[:, :_CORNERS[t]].ravel() for t, conn in gm.elements.items()]))
+    if slab is not None:
+        index = {int(n): i for i, n in enumerate(gm.node_ids)}
+        t = slab.thickness_mm
+        nodes += [(n + slab.offset, x, y, t) for n, x, y, _ in nodes]
+        if quadratic:
+            nodes += [(int(n) + 2 * slab.offset, *map(float, gm.coordinates[index[int(n)]]),
+                       t / 2) for n in corner_ids]
     blocks = []
     for tname in sorted(gm.elements):
         conn = gm.elements[tname]
         ids = gm.element_ids[tname]
-        rows = [[int(e), *map(int, row)] for e, row in zip(ids, conn, strict=True)]
+        if slab is None:
+            rows = [_element_line([int(e), *map(int, row)])
+                    for e, row in zip(ids, conn, strict=True)]
+        else:
+            rows = [_element_line([int(e), *slab.element_row(tname, row)])
+                    for e, row in zip(ids, conn, strict=True)]
         blocks.append({"ccx_type": element_types[tname], "rows": rows})
-    node_sets = [(gm.set_name(k), _id_lines(v)) for k, v in sorted(gm.node_sets.items())
-                 if k != "ALL"]
-    surfaces = [(gm.set_name(k) + "_S", [(int(e), int(f)) for e, f in v])
+    sets = dict(gm.node_sets)
+    if slab is not None:  # plane meshes write NODES as a GENERATE range
+        sets["NODES"] = gm.node_ids
+    node_sets = []
+    for k, v in sorted(sets.items()):
+        if k == "ALL":
+            continue
+        if slab is not None and k in _THROUGH_THICKNESS_SETS:
+            v = slab.layer_ids(np.asarray(v), quadratic, np.intersect1d(v, corner_ids))
+        node_sets.append((gm.set_name(k), _id_lines(v)))
+    face_shift = 0 if slab is None else 2  # plane edge S1.. is face S3.. of the solid
+    surfaces = [(gm.set_name(k) + "_S", [(int(e), int(f) + face_shift) for e, f in v])
                 for k, v in sorted(gm.surfaces.items())]
-    if not np.array_equal(gm.node_ids, np.arange(gm.node_ids[0], gm.node_ids[-1] + 1)):
-        raise ValueError(f"{gm.name} node ids are not contiguous")
     return {"name": gm.name, "nodes": nodes, "blocks": blocks, "node_sets": node_sets,
             "surfaces": surfaces, "first_node": int(gm.node_ids[0]),
-            "last_node": int(gm.node_ids[-1])}
+            "last_node": int(gm.node_ids[-1]), "generate_nodes": slab is None}
 
 
 def render_gear_meshes(gears: Sequence[GearMesh], case_name: str, roll_rad: float = 0.0,
-                       element_types: dict[str, str] | None = None) -> str:
-    """Mesh part of a deck for the given gears: nodes, elements, sets and surfaces."""
-    types = element_types or PLANE_STRAIN_TYPES
+                       element_types: dict[str, str] | None = None,
+                       slab: Slab | None = None) -> str:
+    """Mesh part of a deck for the given gears: nodes, elements, sets and surfaces; plane
+    (z = 0) or, with ``slab``, extruded into one layer of 3D elements."""
+    types = element_types or (SLAB_TYPES if slab is not None else PLANE_STRAIN_TYPES)
     env = template_environment()
-    counts = {"nodes": sum(gm.n_nodes for gm in gears),
+    contexts = [_gear_context(gm, types, slab) for gm in gears]
+    counts = {"nodes": sum(len(c["nodes"]) for c in contexts),
               "elements": sum(gm.n_elements for gm in gears)}
     return env.get_template("mesh.inp.j2").render(
         version=__version__, case_name=case_name, counts=counts, roll_rad=roll_rad,
-        gears=[_gear_context(gm, types) for gm in gears],
+        gears=contexts, plane=slab is None,
     )
 
 
@@ -101,8 +191,10 @@ def write_mesh_inp(pair_mesh: PairMesh, case_name: str, path: str | Path) -> Pat
     return path
 
 
-__all__ = ["PLANE_STRAIN_TYPES", "PositionDeck", "render_gear_meshes", "render_mesh",
-           "render_position_deck", "template_environment", "write_mesh_inp"]
+__all__ = ["PLANE_STRAIN_TYPES", "SLAB_TYPES", "PositionDeck", "Slab", "render_gear_meshes",
+           "render_mesh", "render_position_deck", "slab_for", "template_environment",
+           "through_thickness",
+           "write_mesh_inp"]
 
 
 
@@ -126,6 +218,7 @@ class PositionDeck:
     contact_stiffness_N_per_mm3: float
     increment: float = 1.0
     max_increments: int = 100
+    slab_thickness_mm: float = 0.0  # > 0: one-layer 3D slab, z held (the seed's model)
 
 
 def render_position_deck(spec: PositionDeck) -> str:
@@ -148,6 +241,7 @@ def render_position_deck(spec: PositionDeck) -> str:
         initial_angle_rad=spec.initial_angle_rad,
         contact_stiffness_N_per_mm3=spec.contact_stiffness_N_per_mm3,
         increment=spec.increment, max_increments=spec.max_increments,
+        slab_thickness_mm=spec.slab_thickness_mm,
     )
 
 

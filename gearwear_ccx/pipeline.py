@@ -27,9 +27,15 @@ import numpy as np
 import pandas as pd
 
 from . import __version__
-from .bdm import bdm_ccx, check_mesh_valid, min_scaled_jacobian, move_mesh
+from .bdm import bdm_ccx, bdm_scipy, check_mesh_valid, min_scaled_jacobian, move_mesh
 from .case import Case
-from .deck import PositionDeck, render_gear_meshes, render_position_deck
+from .deck import (
+    PositionDeck,
+    render_gear_meshes,
+    render_position_deck,
+    slab_for,
+    through_thickness,
+)
 from .errors import InputError, MeshError
 from .geometry import PairGeometry, pair_geometry
 from .mesh import GearMesh, PairMesh, mesh_pair
@@ -52,15 +58,58 @@ Progress = Callable[[str], None]
 
 
 @dataclass(frozen=True)
+class AdaptiveIncrement:
+    """``--dN auto``: each geometry update's cycle increment from an error estimate.
+
+    The wear loop is forward Euler on dh/dN = r(h): a step of dN cycles is off by about
+    dN/2 times the change of the wear rate r over the step. After each pass the change of
+    r since the previous pass (relative L2 in the VDI band) is known; summed over the
+    steps, the error relative to the final wear is sum (dN_k/N) * delta_k / 2, so keeping
+    the relative rate change per step delta near 2 * tolerance keeps the profile within
+    about ``tolerance`` of the converged one. Steps are not rejected (the pass is already
+    paid for); the next increment follows the last estimate.
+    """
+
+    tolerance: float = 0.02  # relative L2 error of the final wear profile to aim at
+    first_fraction: float = 1.0 / 16.0  # first increment as a fraction of N
+    min_fraction: float = 1.0 / 400.0  # never below this fraction of N
+    max_growth: float = 2.0  # an increment at most this times the previous one
+    safety: float = 0.9
+
+    def next_increment(self, previous: int, rate_change: float, done: int,
+                       total: int) -> int:
+        """The increment after a step of ``previous`` cycles that changed the wear rate by
+        ``rate_change`` (relative), ending exactly at ``total``."""
+        if rate_change > 0.0:
+            factor = self.safety * 2.0 * self.tolerance / rate_change
+        else:
+            factor = self.max_growth
+        factor = min(max(factor, 0.25), self.max_growth)
+        return self.clip(previous * factor, done, total)
+
+    def clip(self, increment: float, done: int, total: int) -> int:
+        """Bound an increment and split what is left evenly so the last step is not tiny."""
+        increment = max(increment, self.min_fraction * total, 1.0)
+        left = total - done
+        steps = max(1, math.ceil(left / increment - 1e-9))
+        return max(1, round(left / steps))
+
+
+@dataclass(frozen=True)
 class RunOptions:
     """Settings of one wear run that are not part of the case."""
 
-    cycle_increment: int
+    cycle_increment: int | None  # None: adaptive (``adaptive``)
     jobs: int = 2  # ccx processes in parallel (positions are independent)
     threads: int = 1  # threads per ccx process
     keep_work: bool = False  # keep every position's deck and results
     retry_divergence: bool = True
     resume: bool = False  # continue a run folder from its last finished cycle
+    adaptive: AdaptiveIncrement = AdaptiveIncrement()  # used when cycle_increment is None
+
+    @property
+    def increment_label(self) -> str:
+        return "auto" if self.cycle_increment is None else str(self.cycle_increment)
 
 
 @dataclass(frozen=True)
@@ -102,13 +151,16 @@ class CycleRecord:
     error_vs_vdi: float = float("nan")
     oscillation_ratio: float = float("nan")  # 2nd-difference energy of applied wear / VDI's
     oscillation_ratio_raw: float = float("nan")  # same for the unsmoothed accumulated wear
+    cycle_increment: int = 0  # load cycles this update stands for (dN)
+    rate_change: float = float("nan")  # relative change of the wear rate since the last pass
+    increment_cuts: int = 0  # halvings of dN after a distorted BDM mesh (adaptive dN only)
 
 
 @dataclass
 class RunSummary:
     case: str
     version: str
-    cycle_increment: int
+    cycle_increment: int | str  # "auto": adaptive, see history.csv for each update's dN
     cycles: int
     n_cycles: int
     rigid_master: bool
@@ -221,10 +273,15 @@ def _position_result(scene: _Scene, pos: Position, pinion: GearMesh, work: Path,
     placed_p = replace(pinion, coordinates=p_xy)
     placed_g = replace(scene.gear, coordinates=g_xy)
     work.mkdir(parents=True, exist_ok=True)
+    thickness = case.mesh.slab_thickness_mm
+    slab = slab_for([placed_p, placed_g], thickness) if thickness > 0 else None
     (work / "mesh.inp").write_text(render_gear_meshes([placed_p, placed_g], case.name,
-                                                      pos.roll_rad))
+                                                      pos.roll_rad, slab=slab))
     driven_ids = np.unique(np.concatenate([pinion.node_sets["RIM"], pinion.node_sets["SIDES"]]))
     d_xy = p_xy[np.searchsorted(pinion.node_ids, driven_ids)] - np.asarray(pinion.center)
+    if slab is not None:  # every layer of the rim turns with the angle
+        driven_ids, source = through_thickness(pinion, driven_ids, slab)
+        d_xy = p_xy[np.searchsorted(pinion.node_ids, source)] - np.asarray(pinion.center)
     torque = case.torque_Nmm / case.face_width_mm
     # Attempts: the contact step closes the gap with a prescribed angle; too small an angle
     # leaves it open and the load step singular, too large only costs iterations. On
@@ -241,7 +298,7 @@ def _position_result(scene: _Scene, pos: Position, pinion: GearMesh, work: Path,
             rigid_master=scene.rigid_master, torque_Nmm_per_mm=torque,
             initial_angle_rad=guess * angle_factor,
             contact_stiffness_N_per_mm3=case.wear.contact_stiffness_N_per_mm3,
-            increment=increment,
+            increment=increment, slab_thickness_mm=thickness,
         )
         (work / "pos.inp").write_text(render_position_deck(spec))
         try:
@@ -394,6 +451,35 @@ def relative_l2(g: np.ndarray, fe: np.ndarray, ref: np.ndarray, mask: np.ndarray
     return float(np.sqrt(np.sum(w * (fe - ref) ** 2) / den)) if den > 0 else float("nan")
 
 
+def profile_errors(geo: PairGeometry, g_mm: np.ndarray, wear_mm: np.ndarray,
+                   ref_g_mm: np.ndarray, ref_wear_mm: np.ndarray,
+                   ref_in_band: np.ndarray) -> dict[str, float]:
+    """Errors of a flank wear profile against a reference profile (both on the involute,
+    any node spacing): the profile is interpolated linearly in g onto the reference nodes.
+
+    relative_l2_band: over the VDI comparison band; max_band: largest deviation in the band
+    over the band's largest reference wear; pitch: deviation at C over that largest wear
+    (the wear is near zero at C); root: relative deviation where the band starts on the
+    root side (10 % of the path above A).
+    """
+    order = np.argsort(g_mm)
+    g, w = np.asarray(g_mm)[order], np.asarray(wear_mm)[order]
+    o_ref = np.argsort(ref_g_mm)
+    rg, rw = np.asarray(ref_g_mm)[o_ref], np.asarray(ref_wear_mm)[o_ref]
+    band = np.asarray(ref_in_band, dtype=bool)[o_ref]
+    at_ref = np.interp(rg, g, w)
+    peak = float(np.max(rw[band]))
+    loa = geo.line_of_action
+    g_root = loa.g_A_mm + 0.1 * (loa.g_E_mm - loa.g_A_mm)
+    ref_root = float(np.interp(g_root, rg, rw))
+    return {
+        "relative_l2_band": relative_l2(rg, at_ref, rw, band),
+        "max_band": float(np.max(np.abs(at_ref - rw)[band]) / peak),
+        "pitch": float(abs(np.interp(loa.g_C_mm, g, w) - np.interp(loa.g_C_mm, rg, rw)) / peak),
+        "root": float(abs(np.interp(g_root, g, w) - ref_root) / ref_root),
+    }
+
+
 def build_scene(case: Case, geo: PairGeometry | None = None) -> tuple[_Scene, PairMesh]:
     geo = geo or pair_geometry(case.pair)
     pm = mesh_pair(case, 0.0, geo)
@@ -432,8 +518,9 @@ def _atomic_write(path: Path, text: str) -> None:
     tmp.replace(path)
 
 
-def run_fingerprint(case: Case, cycle_increment: int) -> str:
-    """Hash of everything that decides a run's results (the case and dN), for --resume."""
+def run_fingerprint(case: Case, cycle_increment: int | dict | None) -> str:
+    """Hash of everything that decides a run's results (the case and dN, or the adaptive
+    settings), for --resume."""
     data = asdict(replace(case, source=None))
     text = json.dumps({"case": data, "dN": cycle_increment}, sort_keys=True, default=str)
     return hashlib.sha256(text.encode()).hexdigest()
@@ -471,34 +558,107 @@ def _check_run_folder(out_dir: Path, fingerprint: str, resume: bool) -> dict | N
     return state
 
 
+def lowpass(s_mm: np.ndarray, values: np.ndarray, sigma_mm: float,
+            use: np.ndarray | None = None) -> np.ndarray:
+    """Gaussian-weighted mean along the flank of the ``use`` nodes (default all; weights
+    renormalised, so values outside, e.g. tip-corner peaks, do not leak in)."""
+    w = np.exp(-0.5 * ((s_mm[:, None] - s_mm[None, :]) / sigma_mm) ** 2)
+    if use is not None:
+        w = w * np.asarray(use, dtype=float)[None, :]
+    return (w @ values) / np.maximum(w.sum(axis=1), 1e-300)
+
+
+def _band_l2_weights(geo: PairGeometry, scene: _Scene) -> tuple[np.ndarray, np.ndarray]:
+    """g and the VDI band mask of the reference chain's nodes (original mesh)."""
+    xy = _chain_xy(scene.pinion0, scene.slave_chains[scene.reference_chain])
+    g = flank_g(geo, xy, scene.pinion0.center)
+    r = np.hypot(*(xy - np.asarray(scene.pinion0.center)).T)
+    on_involute = (r < geo.pinion.tip_radius_mm - 1e-6) & (r >= geo.pinion.form_radius_mm - 1e-6)
+    return g, on_involute & vdi_band_mask(geo, g)
+
+
+@dataclass
+class _WornState:
+    """What a geometry update produces: accumulated and applied wear, the moved mesh."""
+
+    raw: list[np.ndarray]
+    smoothed: list[np.ndarray]
+    pinion: GearMesh
+    quality: float
+
+
+def _apply_wear(scene: _Scene, pinion: GearMesh, raw: list[np.ndarray],
+                rate_ref: np.ndarray, s_ref: np.ndarray, dn: int, bdm_dir: Path,
+                ccx: CcxInfo, opts: RunOptions, what: str) -> _WornState:
+    """Add dn cycles of the pass's wear rate to the accumulated wear, smooth a copy and
+    move the original mesh to it with the BDM; raise MeshError on an inverted element."""
+    case = scene.case
+    ref = scene.reference_chain
+    new_raw, smoothed = [], []
+    for i, chain in enumerate(scene.slave_chains):
+        # every tooth goes through the same pass: the reference tooth's wear, by arc
+        # length from the root end, applies to the other teeth of the sector too
+        xy = _chain_xy(pinion, chain)
+        rate = rate_ref if i == ref else np.interp(chain.arc_length(xy), s_ref, rate_ref)
+        normals = outward_normals(pinion, chain, xy)
+        new_raw.append(raw[i] - (rate * dn)[:, None] * normals)
+        smoothed.append(smooth(new_raw[i], scene.slave_chains[i], case.wear.smoothing_passes,
+                               case.wear.smoothing))
+    ids = np.concatenate([ch.node_ids for ch in scene.slave_chains])
+    prescribed = np.vstack(smoothed)
+    if case.wear.bdm_solver == "scipy":
+        disp = bdm_scipy(scene.pinion0, ids, prescribed)
+    else:
+        disp = bdm_ccx(scene.pinion0, ids, prescribed, bdm_dir, ccx.path, case.name,
+                       threads=opts.threads)
+    moved = move_mesh(scene.pinion0, disp)
+    check_mesh_valid(moved, what)
+    return _WornState(new_raw, smoothed, moved, min_scaled_jacobian(moved))
+
+
+MAX_INCREMENT_CUTS = 4
+
+
 def run_wear(case: Case, opts: RunOptions, out_dir: Path, ccx: CcxInfo,
              progress: Progress | None = None) -> RunSummary:
-    """Run N/dN wear cycles of the case into ``out_dir`` and return the summary."""
+    """Run the case's load cycles in geometry updates of dN cycles (fixed, or chosen by
+    ``opts.adaptive`` when ``opts.cycle_increment`` is None) into ``out_dir``."""
     t_start = time.perf_counter()
-    dn = opts.cycle_increment
-    if case.cycles % dn:
-        raise InputError(f"cycle increment {dn} does not divide the case's {case.cycles} "
+    fixed_dn = opts.cycle_increment
+    adaptive = opts.adaptive if fixed_dn is None else None
+    if fixed_dn is not None and case.cycles % fixed_dn:
+        raise InputError(f"cycle increment {fixed_dn} does not divide the case's {case.cycles} "
                          "cycles; use a divisor")
-    n_cycles = case.cycles // dn
+    total = case.cycles
     out_dir.mkdir(parents=True, exist_ok=True)
-    fingerprint = run_fingerprint(case, dn)
+    fingerprint = run_fingerprint(case, fixed_dn if adaptive is None
+                                  else {"auto": asdict(adaptive)})
     saved = _check_run_folder(out_dir, fingerprint, opts.resume)
     scene, pm = build_scene(case)
     geo = scene.geo
     positions = pass_positions(case, geo, 0.0)
     vdi = vdi_wear(case, geo=geo)
+    g_ref, band_ref = _band_l2_weights(geo, scene)
+    # the rate change is judged on profiles low-passed (within the band) over a position
+    # step: the position grid, staggered from pass to pass, leaves noise on that scale in
+    # each pass's rate that averages out in the accumulated wear and is no error of dN
+    sigma = max(hertz_half_width_mm(case, geo, geo.line_of_action.g_C_mm),
+                case.mesh.contact_size_mm) * max(1.0, case.wear.band_step_fraction)
     (out_dir / "cycles").mkdir(exist_ok=True)
     _atomic_write(out_dir / "run.json", json.dumps(
         {"fingerprint": fingerprint, "version": __version__, "case": case.name,
-         "case_file": str(case.source) if case.source else None, "cycle_increment": dn},
-        indent=2))
+         "case_file": str(case.source) if case.source else None,
+         "cycle_increment": opts.increment_label,
+         "adaptive": asdict(adaptive) if adaptive else None}, indent=2))
     notes = list(pm.notes)
     ratio = case.gear_material.youngs_modulus_MPa / case.pinion_material.youngs_modulus_MPa
     notes.append(f"gear (master) modelled as rigid: E_gear/E_pinion = {ratio:.0f}"
                  if scene.rigid_master else "gear (master) modelled as elastic, rim held")
     if progress:
         c = pm.counts()
-        progress(f"{case.name}: dN = {dn:,} ({n_cycles} cycles), {len(positions)} positions "
+        plan = (f"dN = {fixed_dn:,} ({total // fixed_dn} cycles)" if adaptive is None else
+                f"dN auto (tolerance {adaptive.tolerance:g})")
+        progress(f"{case.name}: {plan}, {len(positions)} positions "
                  f"per pass, pinion {c['pinion_elements']} elements / {c['pinion_nodes']} "
                  f"nodes; {notes[-1]}")
     kw = case.pinion_material.wear_coefficient_mm3_per_Nmm
@@ -509,22 +669,30 @@ def run_wear(case: Case, opts: RunOptions, out_dir: Path, ccx: CcxInfo,
     history: list[CycleRecord] = []
     vtu_files: list[tuple[float, str]] = []
     ccx_runs = 0
-    first_cycle = 1
+    cycle = 0
+    done = 0
     hint: tuple[np.ndarray, np.ndarray] | None = None  # (g, angle) of the last pass
+    rate_prev: np.ndarray | None = None  # wear per load cycle of the last pass (ref chain)
+    dn_prev = 0
     if saved is not None:
         hint = (saved["hint_g"], saved["hint_angle"])
-        first_cycle = int(saved["cycle"]) + 1
+        cycle = int(saved["cycle"])
         flat = saved["raw"]
         raw = list(np.split(flat, np.cumsum(n_nodes)[:-1]))
         pinion = replace(scene.pinion0, coordinates=saved["coordinates"])
         history = [CycleRecord(**row) for row in json.loads(str(saved["history"]))]
         vtu_files = [tuple(v) for v in json.loads(str(saved["vtu_files"]))]
         ccx_runs = int(saved["ccx_runs"])
+        done = history[-1].cycles_done
+        dn_prev = history[-1].cycle_increment
+        rate_prev = saved["rate"] if "rate" in saved else None
         if progress:
-            progress(f"resuming after cycle {first_cycle - 1} of {n_cycles}")
-    for cycle in range(first_cycle, n_cycles + 1):
+            progress(f"resuming after cycle {cycle} ({done:,} of {total:,} load cycles)")
+    while done < total:
+        cycle += 1
         t_cycle = time.perf_counter()
-        label = f"cycle {cycle}/{n_cycles}"
+        label = (f"cycle {cycle}/{total // fixed_dn}" if adaptive is None
+                 else f"cycle {cycle} (from {done:,} load cycles)")
         positions = pass_positions(case, geo, cycle_offset(cycle, case.wear.stagger_positions))
         results = solve_pass(scene, pinion, positions, out_dir / "work" / f"cycle_{cycle:03d}",
                              ccx, opts, progress, label, hint)
@@ -532,31 +700,47 @@ def run_wear(case: Case, opts: RunOptions, out_dir: Path, ccx: CcxInfo,
                 np.array([r.angle_rad for r in results]))
         pass_runs = sum(r.attempts for r in results)
         ccx_runs += pass_runs
-        ref = scene.reference_chain
-        (ref_field,) = pass_fields(scene, pinion, results, [chains[ref]])
+        (ref_field,) = pass_fields(scene, pinion, results, [chains[scene.reference_chain]])
         integral, _ = pressure_slide_integral(ref_field, case.wear.quadrature)
-        depth_ref = archard_depth(integral, kw, dn)
-        smoothed = []
-        for i, chain in enumerate(chains):
-            # every tooth goes through the same pass: the reference tooth's wear, by arc
-            # length from the root end, applies to the other teeth of the sector too
-            xy = _chain_xy(pinion, chain)
-            depth = depth_ref if i == ref else np.interp(chain.arc_length(xy),
-                                                         ref_field.s_mm, depth_ref)
-            normals = outward_normals(pinion, chain, xy)
-            raw[i] = raw[i] - depth[:, None] * normals
-            smoothed.append(smooth(raw[i], chain, case.wear.smoothing_passes,
-                                   case.wear.smoothing))
+        rate = archard_depth(integral, kw, 1.0)  # mm per load cycle on the reference flank
+        rate_change = (relative_l2(g_ref, lowpass(ref_field.s_mm, rate_prev, sigma, band_ref),
+                                   lowpass(ref_field.s_mm, rate, sigma, band_ref), band_ref)
+                       if rate_prev is not None else float("nan"))
+        if adaptive is None:
+            dn = fixed_dn
+        elif rate_prev is None:
+            dn = adaptive.clip(adaptive.first_fraction * total, done, total)
+        else:
+            dn = adaptive.next_increment(dn_prev, rate_change, done, total)
+        cuts = 0
+        while True:
+            try:
+                worn = _apply_wear(scene, pinion, raw, rate, ref_field.s_mm, dn,
+                                   out_dir / "work" / f"bdm_{cycle:03d}", ccx, opts,
+                                   f"the worn pinion mesh after cycle {cycle}")
+                if adaptive is None or worn.quality >= case.wear.min_element_quality:
+                    break
+                reason = f"minimum scaled Jacobian {worn.quality:.3f}"
+            except MeshError as err:
+                if adaptive is None:
+                    raise
+                reason = str(err).split(":")[0]
+            smaller = adaptive.clip(dn / 2, done, total)
+            if cuts == MAX_INCREMENT_CUTS or smaller >= dn:
+                raise MeshError(f"the worn mesh degrades after cycle {cycle} even with dN = "
+                                f"{dn:,} ({reason}; results up to cycle {cycle - 1} are in "
+                                f"{out_dir}): use a coarser contact mesh or more smoothing")
+            cuts += 1
+            if progress:
+                progress(f"  {label}: {reason} with dN = {dn:,}, cutting it to {smaller:,}")
+            dn = smaller
+        ccx_runs += 1 if case.wear.bdm_solver == "ccx" else 0
+        raw, smoothed, pinion, quality = worn.raw, worn.smoothed, worn.pinion, worn.quality
+        done += dn
+        rate_prev, dn_prev = rate, dn
+        # per-cycle outputs, written before the next cycle starts
         ids = np.concatenate([ch.node_ids for ch in chains])
         disp_prescribed = np.vstack(smoothed)
-        disp = bdm_ccx(scene.pinion0, ids, disp_prescribed,
-                       out_dir / "work" / f"bdm_{cycle:03d}", ccx.path, case.name,
-                       threads=opts.threads)
-        ccx_runs += 1
-        pinion = move_mesh(scene.pinion0, disp)
-        check_mesh_valid(pinion, f"the worn pinion mesh after cycle {cycle}")
-        quality = min_scaled_jacobian(pinion)
-        # per-cycle outputs, written before the next cycle starts
         wear_vec = np.zeros((scene.pinion0.n_nodes, 2))
         wear_raw_all = np.zeros_like(wear_vec)
         rows = np.searchsorted(scene.pinion0.node_ids, ids)
@@ -564,16 +748,17 @@ def run_wear(case: Case, opts: RunOptions, out_dir: Path, ccx: CcxInfo,
         wear_raw_all[rows] = np.vstack(raw)
         vtu = f"cycles/cycle_{cycle:03d}.vtu"
         _write_vtu(out_dir / vtu, pinion, wear_vec, wear_raw_all)
-        vtu_files.append((cycle * dn, vtu))
+        vtu_files.append((done, vtu))
         _write_pvd(out_dir / "wear.pvd", vtu_files)
-        profile = wear_profile(scene, geo, chains, smoothed, raw, vdi, cycle * dn / case.cycles)
+        profile = wear_profile(scene, geo, chains, smoothed, raw, vdi, done / total)
         err = relative_l2(profile["g_mm"].to_numpy(), profile["wear_mm"].to_numpy(),
                           profile["vdi_wear_mm"].to_numpy(),
                           profile["in_band"].to_numpy())
         osc, osc_raw = oscillation_ratios(profile, scene.reference_chain)
         rec = CycleRecord(
-            cycle=cycle, cycles_done=cycle * dn, positions=len(positions),
-            ccx_runs=pass_runs + 1, ccx_wall_s=sum(r.wall_s for r in results),
+            cycle=cycle, cycles_done=done, positions=len(positions),
+            ccx_runs=pass_runs + (1 if case.wear.bdm_solver == "ccx" else 0),
+            ccx_wall_s=sum(r.wall_s for r in results),
             iterations=sum(r.iterations for r in results),
             max_wear_mm=float(np.max(np.linalg.norm(disp_prescribed, axis=1))),
             max_wear_raw_mm=float(max(np.max(np.linalg.norm(r_, axis=1)) for r_ in raw)),
@@ -583,6 +768,7 @@ def run_wear(case: Case, opts: RunOptions, out_dir: Path, ccx: CcxInfo,
             oscillation_ratio=osc, oscillation_ratio_raw=osc_raw,
             max_pressure_MPa=max(max(r.pressure.values(), default=0.0) for r in results),
             retries=sum(r.attempts > 1 for r in results),
+            cycle_increment=dn, rate_change=rate_change, increment_cuts=cuts,
         )
         history.append(rec)
         profile.to_csv(out_dir / "wear.csv.tmp", index=False, float_format="%.9g")
@@ -594,22 +780,25 @@ def run_wear(case: Case, opts: RunOptions, out_dir: Path, ccx: CcxInfo,
                     mesh_node_ids=pinion.node_ids, coordinates=pinion.coordinates,
                     history=json.dumps([asdict(h) for h in history]),
                     vtu_files=json.dumps(vtu_files), ccx_runs=ccx_runs,
-                    hint_g=hint[0], hint_angle=hint[1])
+                    hint_g=hint[0], hint_angle=hint[1], rate=rate)
         if not opts.keep_work:
             shutil.rmtree(out_dir / "work", ignore_errors=True)
         if progress:
-            progress(f"{label} done: {rec.cycles_done:,} load cycles, max wear "
+            progress(f"{label} done: dN = {dn:,}, {rec.cycles_done:,} load cycles, max wear "
                      f"{rec.max_wear_mm * 1e3:.2f} um, error vs VDI {err * 100:.1f} %, "
                      f"min scaled Jacobian {quality:.3f}, roughness {osc:.1f}, "
                      f"{rec.wall_s:.1f} s")
         check_stability(case, history, out_dir)
     summary = RunSummary(
-        case=case.name, version=__version__, cycle_increment=dn, cycles=case.cycles,
-        n_cycles=n_cycles, rigid_master=scene.rigid_master,
+        case=case.name, version=__version__,
+        cycle_increment=fixed_dn if adaptive is None else "auto", cycles=total,
+        n_cycles=len(history), rigid_master=scene.rigid_master,
         runtime_s=time.perf_counter() - t_start, ccx_runs=ccx_runs, counts=pm.counts(),
         settings={"positions": len(positions), "mesh": asdict(case.mesh),
                   "wear": asdict(case.wear), "jobs": opts.jobs, "threads": opts.threads,
-                  "ccx": str(ccx.path), "ccx_version": ccx.version},
+                  "ccx": str(ccx.path), "ccx_version": ccx.version,
+                  "adaptive": asdict(adaptive) if adaptive else None,
+                  "cycle_increments": [h.cycle_increment for h in history]},
         error_vs_vdi={"relative_l2_band": history[-1].error_vs_vdi,
                       "band": "A..E without the outer 10 % at each end and +-5 % around C"},
         notes=notes,
@@ -680,5 +869,6 @@ def wear_profile(scene: _Scene, geo: PairGeometry, chains: list[SurfaceChain],
     return pd.concat(frames, ignore_index=True)
 
 
-__all__ = ["RunOptions", "RunSummary", "build_scene", "check_stability", "pass_fields",
-           "pass_positions", "run_wear", "solve_pass", "wear_profile"]
+__all__ = ["AdaptiveIncrement", "RunOptions", "RunSummary", "build_scene", "check_stability",
+           "pass_fields", "pass_positions", "profile_errors", "run_wear", "solve_pass",
+           "wear_profile"]

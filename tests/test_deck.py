@@ -127,3 +127,28 @@ def test_position_deck_matches_golden(rigid):
     assert text == golden
     for line in text.splitlines():
         assert not line.rstrip().endswith(",")
+
+
+def test_slab_extrusion_of_a_quadratic_quad():
+    """One quad8 -> one C3D20R: corners z=0 then z=t, mid-sides likewise, then the
+    mid-thickness nodes; the only line that ends in a comma is the element's first line
+    (16 entries); plane edge face S2 becomes S4; held sets take every layer."""
+    from gearwear_ccx.deck import render_gear_meshes, slab_for
+
+    pair = _tiny_pair()
+    slab = slab_for(pair.gears, 0.25)
+    assert slab.offset == 100  # clears ids 1..16 and the rotation node 17
+    text = render_gear_meshes(pair.gears, "tiny", slab=slab)
+    lines = text.splitlines()
+    i = lines.index("*ELEMENT, TYPE=C3D20R, ELSET=PINION_C3D20R")
+    first, second = lines[i + 1], lines[i + 2]
+    assert first == "1, 1, 2, 3, 4, 101, 102, 103, 104, 5, 6, 7, 8, 105, 106, 107,"
+    assert second == "108, 201, 202, 203, 204"
+    assert "102, 1.000000000, 0.000000000, 0.25" in lines  # node 2 on the z = t face
+    assert "201, 0.000000000, 0.000000000, 0.125" in lines  # node 1 at mid-thickness
+    j = lines.index("*SURFACE, NAME=PINION_FLANKS_S, TYPE=ELEMENT")
+    assert lines[j + 1] == "1, S4"
+    k = lines.index("*NSET, NSET=PINION_RIM")
+    assert lines[k + 1] == "1, 2, 5, 101, 102, 105, 201, 202"
+    f = lines.index("*NSET, NSET=PINION_FLANKS")  # read for output: the z = 0 face only
+    assert lines[f + 1] == "2, 3, 6"

@@ -165,3 +165,22 @@ def test_stability_guard_stops_with_a_diagnosis(seed, tmp_path):
         check_stability(seed, rising, tmp_path)
     falling = [rec(1, 0.4, 300.0), rec(2, 0.4, 200.0), rec(3, 0.4, 150.0)]
     check_stability(seed, falling, tmp_path)  # rough but settling: goes on
+
+
+def test_slab_position_matches_the_plane_model(seed, ccx, tmp_path):
+    """The one-layer 3D slab (z held, loads scaled to its thickness) is the plane-strain
+    problem again: at the pitch point its peak pressure and pinion angle agree with the
+    2D deck's (measured: 57.6 against 57.9 MPa, 0.897 against 0.9 mrad; Hertz 58.1)."""
+    results = {}
+    for thickness in (0.0, 0.25):
+        case = replace(seed, mesh=replace(seed.mesh, slab_thickness_mm=thickness))
+        scene, _ = build_scene(case)
+        g_c = scene.geo.line_of_action.g_C_mm
+        pos = min(pass_positions(case, scene.geo), key=lambda p: abs(p.g_mm - g_c))
+        (r,) = solve_pass(scene, scene.pinion0, [pos], tmp_path / f"t{thickness}", ccx,
+                          RunOptions(cycle_increment=case.cycles, jobs=1), None, "test")
+        results[thickness] = r
+    plane, slab = results[0.0], results[0.25]
+    assert max(slab.pressure.values()) == pytest.approx(max(plane.pressure.values()), rel=0.02)
+    assert slab.angle_rad == pytest.approx(plane.angle_rad, rel=0.01)
+    assert set(slab.pressure) == set(plane.pressure)  # same contact nodes on the z = 0 face

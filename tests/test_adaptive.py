@@ -1,0 +1,74 @@
+"""--dN auto: the increment rule (unit) and an adaptive run that lands on N (ccx)."""
+
+import pytest
+
+from gearwear_ccx.pipeline import AdaptiveIncrement
+
+N = 1_000_000
+
+
+def test_increment_keeps_the_rate_change_at_twice_the_tolerance():
+    rule = AdaptiveIncrement(tolerance=0.02, safety=1.0)
+    # a step of 50k changed the rate by 4 % = 2 x tolerance: keep the step
+    assert rule.next_increment(50_000, 0.04, 100_000, N) == 50_000
+    # twice the change: half the step
+    assert rule.next_increment(50_000, 0.08, 100_000, N) == 25_000
+
+
+def test_increment_growth_and_cut_are_bounded():
+    rule = AdaptiveIncrement(tolerance=0.02)
+    assert rule.next_increment(50_000, 1e-6, 0, N) == 100_000  # at most 2x
+    assert rule.next_increment(50_000, 0.0, 0, N) == 100_000
+    assert rule.next_increment(40_000, 10.0, 0, N) == 10_000  # at least 1/4
+    # never below the floor of N/400
+    assert rule.next_increment(2_500, 10.0, 0, N) == 2_500
+
+
+def test_last_steps_split_what_is_left_evenly():
+    rule = AdaptiveIncrement()
+    # 300k left with a wish of 200k: two steps of 150k, not 200k + 100k
+    assert rule.clip(200_000, 700_000, N) == 150_000
+    assert rule.clip(400_000, 700_000, N) == 300_000  # the last step ends exactly at N
+    done, steps = 0, 0
+    while done < N:
+        done += rule.clip(70_001, done, N)
+        steps += 1
+    assert done == N and steps == 15
+
+
+@pytest.mark.parametrize("first", [1 / 16, 1 / 3])
+def test_first_increment(first):
+    rule = AdaptiveIncrement(first_fraction=first)
+    dn = rule.clip(first * N, 0, N)
+    assert abs(dn - first * N) <= 0.1 * first * N
+
+
+@pytest.mark.ccx
+def test_adaptive_run_lands_on_n_and_grows_its_increments(tmp_path):
+    """--dN auto on a coarse seed variant: the increments add up to N exactly, start at
+    N/16 and grow as the wear rate settles; history.csv records each update's dN and rate
+    change, and the CLI names them."""
+    import subprocess
+    import sys
+
+    import pandas as pd
+    from _paths import CASES
+
+    text = (CASES / "seed_pom_steel.toml").read_text()
+    text += '\n[wear]\nband_step_fraction = 1.5\nbdm_solver = "scipy"\n'
+    case = tmp_path / "auto.toml"
+    case.write_text(text)
+    res = subprocess.run([sys.executable, "-m", "gearwear_ccx.cli", "run", str(case), "--out",
+                          str(tmp_path / "out"), "--dN", "auto", "--tolerance", "0.05",
+                          "--quiet"], capture_output=True, text=True, timeout=900,
+                         cwd=tmp_path)
+    assert res.returncode == 0, res.stderr
+    hist = pd.read_csv(tmp_path / "out" / "dN_auto" / "history.csv")
+    dn = hist["cycle_increment"].to_numpy()
+    assert dn.sum() == N and hist["cycles_done"].iloc[-1] == N
+    assert dn[0] == N // 16
+    assert dn.max() >= 4 * dn[0]  # grew once the rate settled
+    assert len(dn) <= 10  # fewer updates than Model 2
+    assert hist["rate_change"].iloc[1:].notna().all()
+    assert "dN = auto (62,500" in res.stdout
+    assert (tmp_path / "out" / "wear_vs_vdi.png").is_file()
