@@ -78,7 +78,7 @@ class WearSettings:
     rigid_master: str = "auto"  # "auto": rigid if E_gear >= 20 E_pinion; "yes" / "no"
     contact_stiffness_N_per_mm3: float = 1.0e5  # linear pressure-overclosure slope (seed)
     rigid_modulus_ratio: float = 20.0
-    friction_coefficient: float = 0.0  # only 0: the position solves are frictionless
+    friction_coefficient: float = 0.0  # Coulomb mu, in the normal load (see pipeline)
     min_element_quality: float = 0.05  # stop when the worn mesh's scaled Jacobian drops below
     max_roughness: float = 100.0  # stop when the applied wear's roughness rises past this
     bdm_solver: str = "ccx"  # "ccx": the BDM step as a CalculiX deck; "scipy": same solve
@@ -176,16 +176,6 @@ def _int_list(v: Any) -> tuple[int, ...]:
     return tuple(out)
 
 
-def _frictionless(v: Any) -> float:
-    v = _number(0.0)(v)
-    if v != 0.0:
-        raise ValueError(
-            f"= {v:g} is not supported: each mesh position is solved as frictionless normal "
-            "contact and the slide comes from the kinematics, so friction would not act "
-            "against the sliding; use 0 (VDI 2736 has no friction either)")
-    return v
-
-
 def _boolean(v: Any) -> bool:
     if not isinstance(v, bool):
         raise ValueError(f"must be true or false, got {v!r}")
@@ -254,7 +244,7 @@ SCHEMA: dict[str, dict[str, tuple[Checker, Any]]] = {
         "rigid_master": (_rigid, "auto"),
         "contact_stiffness_N_per_mm3": (_number(0.0, lo_open=True, unit="N/mm^3"), 1.0e5),
         "rigid_modulus_ratio": (_number(1.0), 20.0),
-        "friction_coefficient": (_frictionless, 0.0),
+        "friction_coefficient": (_number(0.0, 1.0), 0.0),
         "min_element_quality": (_number(0.0, 1.0), 0.05),
         "max_roughness": (_number(0.0, lo_open=True), 100.0),
         "bdm_solver": (_string(("ccx", "scipy")), "ccx"),

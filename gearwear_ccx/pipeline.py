@@ -188,6 +188,22 @@ def hertz_half_width_mm(case: Case, geo: PairGeometry, g_mm: float) -> float:
     return math.sqrt(4.0 * f_per_b * r_eff * inv_e / math.pi)
 
 
+def friction_load_factor(geo: PairGeometry, g_mm: float, mu: float) -> float:
+    """Normal force with Coulomb friction over the frictionless one, pinion driving.
+
+    The friction force lies along the common tangent; its lever arm about the pinion
+    centre is g (the tangent through the contact point passes g from O1 along the line of
+    action). Power balance fixes its sign: it opposes the pinion's torque in the recess
+    (g > g_C) and adds to it in the approach, so with the torque T given
+    F_n = T / (r_b1 -+ mu g). The contact solves stay frictionless (the static positions
+    would not see the macroscopic slide); this carries friction's effect on the normal
+    load, not the tangential traction's on the stresses.
+    """
+    r_b1 = geo.pinion.base_radius_mm
+    sign = -1.0 if g_mm < geo.line_of_action.g_C_mm else 1.0
+    return r_b1 / (r_b1 + sign * mu * g_mm)
+
+
 def pass_positions(case: Case, geo: PairGeometry, offset: float = 0.0) -> list[Position]:
     """Roll positions from A to E, the band moving ``band_step_fraction`` half-widths each.
 
@@ -282,7 +298,8 @@ def _position_result(scene: _Scene, pos: Position, pinion: GearMesh, work: Path,
     if slab is not None:  # every layer of the rim turns with the angle
         driven_ids, source = through_thickness(pinion, driven_ids, slab)
         d_xy = p_xy[np.searchsorted(pinion.node_ids, source)] - np.asarray(pinion.center)
-    torque = case.torque_Nmm / case.face_width_mm
+    torque = (case.torque_Nmm / case.face_width_mm
+              * friction_load_factor(geo, pos.g_mm, case.wear.friction_coefficient))
     # Attempts: the contact step closes the gap with a prescribed angle; too small an angle
     # leaves it open and the load step singular, too large only costs iterations. On
     # divergence, retry with a larger angle and smaller increments (bounded).
@@ -870,5 +887,5 @@ def wear_profile(scene: _Scene, geo: PairGeometry, chains: list[SurfaceChain],
 
 
 __all__ = ["AdaptiveIncrement", "RunOptions", "RunSummary", "build_scene", "check_stability",
-           "pass_fields", "pass_positions", "profile_errors", "run_wear", "solve_pass",
-           "wear_profile"]
+           "friction_load_factor", "pass_fields", "pass_positions", "profile_errors",
+           "run_wear", "solve_pass", "wear_profile"]

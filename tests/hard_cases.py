@@ -52,6 +52,9 @@ HARD_CASES = [
              lambda: _with_mesh(_seed(), contact_size_mm=0.025), 3),
     HardCase("high-load", "twice the seed torque",
              lambda: replace(_seed(), torque_Nm=32.0), 3),
+    HardCase("high-friction", "Coulomb friction mu = 0.5 in the normal load (pinion "
+             "driving): F_n 22 % up just before C, 15 % down just after",
+             lambda: _seed(friction_coefficient=0.5), 3),
     HardCase("rounded-tips", "tip corners rounded 0.25 mm (no sharp corner contact)",
              lambda: _rounded_tips(_seed(), 0.25), 3),
     HardCase("polymer-polymer", "POM pinion against a PA66 gear (elastic master)",

@@ -91,8 +91,10 @@ BAD = [
     (("mesh",), {"contact_size_mm": 2.0}, r"mesh\.contact_size_mm .* must not exceed"),
     (("mesh",), {"order": 3}, r"mesh\.order must be between 1 and 2"),
     (("mesh",), {"element": "hex"}, r"mesh\.element must be one of quad, tri"),
-    (("wear",), {"friction_coefficient": 0.5}, r"wear\.friction_coefficient = 0\.5 is not "
-     r"supported.*frictionless"),
+    (("wear",), {"friction_coefficient": 1.5}, r"wear\.friction_coefficient must be "
+     r"<= 1, got 1\.5"),
+    (("wear",), {"friction_coefficient": -0.1}, r"wear\.friction_coefficient must be "
+     r">= 0, got -0\.1"),
     (("wear",), {"smoothing": "gauss"}, r"wear\.smoothing must be one of"),
 ]
 

@@ -53,6 +53,27 @@ def test_high_load(ccx, tmp_path):
     assert hist["retries"].sum() == 0
 
 
+def test_high_friction_follows_the_moment_balance(ccx, tmp_path):
+    """mu = 0.5: the FE wear follows VDI 2736 scaled by the friction load factor (more
+    wear in the approach, less in the recess), not VDI 2736 without friction."""
+    import numpy as np
+
+    from gearwear_ccx.geometry import pair_geometry
+    from gearwear_ccx.pipeline import friction_load_factor, relative_l2
+
+    summary, hist = _run("high-friction", ccx, tmp_path)
+    prof = pd.read_csv(tmp_path / "wear.csv")
+    prof = prof[prof["in_band"]]
+    geo = pair_geometry(CASES["high-friction"].make().pair)
+    factor = np.array([friction_load_factor(geo, g, 0.5) for g in prof["g_mm"]])
+    g, fe, vdi = (prof[k].to_numpy() for k in ("g_mm", "wear_mm", "vdi_wear_mm"))
+    band = np.ones(len(prof), dtype=bool)
+    with_friction = relative_l2(g, fe, vdi * factor, band)
+    assert with_friction < 0.10  # as the frictionless run (7.6 %)
+    assert relative_l2(g, fe, vdi, band) > 1.5 * with_friction
+    assert hist["retries"].sum() == 0
+
+
 def test_rounded_tips_remove_the_corner_peaks(ccx, tmp_path):
     """Sharp tips: 490-620 MPa corner peaks over three updates; rounded 0.25 mm: 229."""
     summary, hist = _run("rounded-tips", ccx, tmp_path)

@@ -1,0 +1,85 @@
+"""The stored converged reference of the seed case, and the default settings against it.
+
+benchmarks/data/seed_reference.csv (+ .json) comes from benchmarks/seed_reference.py; the
+speed study (benchmarks/RESULTS.md) measures every lever against it. Here: the file is
+what its metadata says, and the default Model 2 still meets the accuracy measured there.
+"""
+
+import json
+import os
+
+import numpy as np
+import pandas as pd
+import pytest
+from _paths import CASES, REPO
+
+from gearwear_ccx.case import load_case
+from gearwear_ccx.geometry import pair_geometry
+from gearwear_ccx.pipeline import RunOptions, profile_errors, relative_l2, run_wear
+from gearwear_ccx.vdi2736 import vdi_wear
+
+REF_CSV = REPO / "benchmarks" / "data" / "seed_reference.csv"
+REF_JSON = REPO / "benchmarks" / "data" / "seed_reference.json"
+
+
+@pytest.fixture(scope="module")
+def seed():
+    return load_case(CASES / "seed_pom_steel.toml")
+
+
+@pytest.fixture(scope="module")
+def reference():
+    ref = pd.read_csv(REF_CSV)
+    return ref[np.isfinite(ref["vdi_wear_mm"])], json.loads(REF_JSON.read_text())
+
+
+def test_reference_file_is_what_its_metadata_says(seed, reference):
+    ref, meta = reference
+    assert meta["mesh"]["contact_size_mm"] == 0.025
+    assert meta["wear"]["band_step_fraction"] == 0.5
+    assert meta["cycle_increment"] * 40 == seed.cycles == meta["cycles"]
+    # its VDI column is VDI 2736 for the seed at those points, after all N cycles
+    vdi = vdi_wear(seed).wear_at_g(ref["g_mm"].to_numpy())
+    assert np.allclose(ref["vdi_wear_mm"], vdi, rtol=1e-6)
+    # and the error it reports against VDI is the one its columns give
+    err = relative_l2(ref["g_mm"].to_numpy(), ref["wear_mm"].to_numpy(),
+                      ref["vdi_wear_mm"].to_numpy(), ref["in_band"].to_numpy())
+    assert err == pytest.approx(meta["error_vs_vdi_relative_l2_band"], rel=1e-6)
+    band = ref[ref["in_band"]]
+    assert np.all(np.diff(band["g_mm"]) > 0) and len(band) > 100
+
+
+def test_profile_errors_of_the_reference_against_itself_and_scaled(seed, reference):
+    ref, _ = reference
+    geo = pair_geometry(seed.pair)
+    args = (ref["g_mm"].to_numpy(), ref["wear_mm"].to_numpy(), ref["in_band"].to_numpy())
+    same = profile_errors(geo, ref["g_mm"].to_numpy(), ref["wear_mm"].to_numpy(), *args)
+    assert all(v == pytest.approx(0.0, abs=1e-12) for v in same.values())
+    scaled = profile_errors(geo, ref["g_mm"].to_numpy(), 1.03 * ref["wear_mm"].to_numpy(),
+                            *args)
+    assert scaled["relative_l2_band"] == pytest.approx(0.03, rel=1e-9)
+    assert scaled["root"] == pytest.approx(0.03, rel=1e-9)
+    assert scaled["max_band"] == pytest.approx(0.03, rel=1e-9)
+
+
+@pytest.mark.ccx
+def test_default_model2_against_the_reference(seed, reference, tmp_path):
+    """The default settings' Model 2 (dN = N/10) against the converged reference."""
+    from gearwear_ccx.solver import find_ccx
+
+    ref, _ = reference
+    s = run_wear(seed, RunOptions(cycle_increment=seed.cycles // 10), tmp_path,
+                 find_ccx(None, os.environ))
+    assert s.n_cycles == 10
+    prof = pd.read_csv(tmp_path / "wear.csv")
+    p = prof[(prof["chain"] == 0) & np.isfinite(prof["vdi_wear_mm"])]
+    errs = profile_errors(pair_geometry(seed.pair), p["g_mm"].to_numpy(),
+                          p["wear_mm"].to_numpy(), ref["g_mm"].to_numpy(),
+                          ref["wear_mm"].to_numpy(), ref["in_band"].to_numpy())
+    assert errs["relative_l2_band"] < L2_LIMIT
+    assert errs["root"] < ROOT_LIMIT
+
+
+L2_LIMIT = 0.03  # measured: see benchmarks/RESULTS.md
+ROOT_LIMIT = 0.05
+
