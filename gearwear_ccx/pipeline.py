@@ -62,30 +62,36 @@ class AdaptiveIncrement:
     """``--dN auto``: each geometry update's cycle increment from an error estimate.
 
     The wear loop is forward Euler on dh/dN = r(h): a step of dN cycles is off by about
-    dN/2 times the change of the wear rate r over the step. After each pass the change of
-    r since the previous pass (relative L2 in the VDI band) is known; summed over the
-    steps, the error relative to the final wear is sum (dN_k/N) * delta_k / 2, so keeping
-    the relative rate change per step delta near 2 * tolerance keeps the profile within
-    about ``tolerance`` of the converged one. Steps are not rejected (the pass is already
-    paid for); the next increment follows the last estimate.
+    dN^2/2 |r'|. Keeping that below ``tolerance`` times the step's share of the final
+    wear (about N |r| dN/N) gives dN <= 2 tolerance |r| / |r'|, and the profile then ends
+    within about ``tolerance`` of the converged one. |r'| is taken as the secant from the
+    first pass, |r_now - r_first| / (cycles done), on rates low-passed along the flank:
+    a secant over a long baseline is not swamped by the pass-to-pass noise of the
+    position grid (which a one-step difference is, once the flank has roughened), and as
+    the wear rate settles while the flank runs in, it overestimates the current |r'|, so
+    the increments err on the small side. The wear of a step is applied with a smaller
+    increment instead (halved, up to 4 times: only the BDM is redone) when it would
+    distort the mesh below ``min_element_quality`` or raise the roughness past
+    ``max_roughness``, and the increment does not grow while the roughness does.
     """
 
     tolerance: float = 0.02  # relative L2 error of the final wear profile to aim at
     first_fraction: float = 1.0 / 16.0  # first increment as a fraction of N
-    min_fraction: float = 1.0 / 400.0  # never below this fraction of N
+    min_fraction: float = 1.0 / 100.0  # never below this fraction of N
     max_growth: float = 2.0  # an increment at most this times the previous one
     safety: float = 0.9
 
-    def next_increment(self, previous: int, rate_change: float, done: int,
+    def next_increment(self, previous: int, change_since_first: float, done: int,
                        total: int) -> int:
-        """The increment after a step of ``previous`` cycles that changed the wear rate by
-        ``rate_change`` (relative), ending exactly at ``total``."""
-        if rate_change > 0.0:
-            factor = self.safety * 2.0 * self.tolerance / rate_change
+        """The increment after ``done`` cycles over which the (low-passed) wear rate
+        changed by ``change_since_first`` (relative to the current rate), ending
+        exactly at ``total``."""
+        if change_since_first > 0.0:
+            wish = self.safety * 2.0 * self.tolerance * done / change_since_first
         else:
-            factor = self.max_growth
-        factor = min(max(factor, 0.25), self.max_growth)
-        return self.clip(previous * factor, done, total)
+            wish = self.max_growth * previous
+        wish = min(max(wish, 0.25 * previous), self.max_growth * previous)
+        return self.clip(wish, done, total)
 
     def clip(self, increment: float, done: int, total: int) -> int:
         """Bound an increment and split what is left evenly so the last step is not tiny."""
@@ -152,7 +158,7 @@ class CycleRecord:
     oscillation_ratio: float = float("nan")  # 2nd-difference energy of applied wear / VDI's
     oscillation_ratio_raw: float = float("nan")  # same for the unsmoothed accumulated wear
     cycle_increment: int = 0  # load cycles this update stands for (dN)
-    rate_change: float = float("nan")  # relative change of the wear rate since the last pass
+    rate_change: float = float("nan")  # relative change of the wear rate since the first pass
     increment_cuts: int = 0  # halvings of dN after a distorted BDM mesh (adaptive dN only)
 
 
@@ -689,7 +695,7 @@ def run_wear(case: Case, opts: RunOptions, out_dir: Path, ccx: CcxInfo,
     cycle = 0
     done = 0
     hint: tuple[np.ndarray, np.ndarray] | None = None  # (g, angle) of the last pass
-    rate_prev: np.ndarray | None = None  # wear per load cycle of the last pass (ref chain)
+    rate_first: np.ndarray | None = None  # wear per load cycle of the first pass (ref chain)
     dn_prev = 0
     if saved is not None:
         hint = (saved["hint_g"], saved["hint_angle"])
@@ -702,7 +708,7 @@ def run_wear(case: Case, opts: RunOptions, out_dir: Path, ccx: CcxInfo,
         ccx_runs = int(saved["ccx_runs"])
         done = history[-1].cycles_done
         dn_prev = history[-1].cycle_increment
-        rate_prev = saved["rate"] if "rate" in saved else None
+        rate_first = saved["rate_first"] if "rate_first" in saved else None
         if progress:
             progress(f"resuming after cycle {cycle} ({done:,} of {total:,} load cycles)")
     while done < total:
@@ -720,24 +726,39 @@ def run_wear(case: Case, opts: RunOptions, out_dir: Path, ccx: CcxInfo,
         (ref_field,) = pass_fields(scene, pinion, results, [chains[scene.reference_chain]])
         integral, _ = pressure_slide_integral(ref_field, case.wear.quadrature)
         rate = archard_depth(integral, kw, 1.0)  # mm per load cycle on the reference flank
-        rate_change = (relative_l2(g_ref, lowpass(ref_field.s_mm, rate_prev, sigma, band_ref),
-                                   lowpass(ref_field.s_mm, rate, sigma, band_ref), band_ref)
-                       if rate_prev is not None else float("nan"))
+        lp_rate = lowpass(ref_field.s_mm, rate, sigma, band_ref)
+        rate_change = (relative_l2(g_ref, lowpass(ref_field.s_mm, rate_first, sigma, band_ref),
+                                   lp_rate, band_ref)
+                       if rate_first is not None else float("nan"))
         if adaptive is None:
             dn = fixed_dn
-        elif rate_prev is None:
+        elif rate_first is None:
             dn = adaptive.clip(adaptive.first_fraction * total, done, total)
         else:
             dn = adaptive.next_increment(dn_prev, rate_change, done, total)
+            if (len(history) >= 2 and history[-1].oscillation_ratio
+                    > history[-2].oscillation_ratio):
+                # a growing roughness (seed Fig. 11) is node-scale, which the low-passed
+                # rate change does not see: do not let the increment grow meanwhile
+                dn = min(dn, adaptive.clip(dn_prev, done, total))
         cuts = 0
         while True:
             try:
                 worn = _apply_wear(scene, pinion, raw, rate, ref_field.s_mm, dn,
                                    out_dir / "work" / f"bdm_{cycle:03d}", ccx, opts,
                                    f"the worn pinion mesh after cycle {cycle}")
-                if adaptive is None or worn.quality >= case.wear.min_element_quality:
+                if adaptive is None:
                     break
-                reason = f"minimum scaled Jacobian {worn.quality:.3f}"
+                rough, _ = oscillation_ratios(
+                    wear_profile(scene, geo, chains, worn.smoothed, worn.raw, vdi,
+                                 (done + dn) / total), scene.reference_chain)
+                rising = not history or rough > history[-1].oscillation_ratio
+                if worn.quality < case.wear.min_element_quality:
+                    reason = f"minimum scaled Jacobian {worn.quality:.3f}"
+                elif rough > case.wear.max_roughness and rising:
+                    reason = f"roughness {rough:.1f} > wear.max_roughness"
+                else:
+                    break
             except MeshError as err:
                 if adaptive is None:
                     raise
@@ -751,10 +772,13 @@ def run_wear(case: Case, opts: RunOptions, out_dir: Path, ccx: CcxInfo,
             if progress:
                 progress(f"  {label}: {reason} with dN = {dn:,}, cutting it to {smaller:,}")
             dn = smaller
-        ccx_runs += 1 if case.wear.bdm_solver == "ccx" else 0
+        bdm_runs = cuts + 1 if case.wear.bdm_solver == "ccx" else 0
+        ccx_runs += bdm_runs
         raw, smoothed, pinion, quality = worn.raw, worn.smoothed, worn.pinion, worn.quality
         done += dn
-        rate_prev, dn_prev = rate, dn
+        dn_prev = dn
+        if rate_first is None:
+            rate_first = rate
         # per-cycle outputs, written before the next cycle starts
         ids = np.concatenate([ch.node_ids for ch in chains])
         disp_prescribed = np.vstack(smoothed)
@@ -774,7 +798,7 @@ def run_wear(case: Case, opts: RunOptions, out_dir: Path, ccx: CcxInfo,
         osc, osc_raw = oscillation_ratios(profile, scene.reference_chain)
         rec = CycleRecord(
             cycle=cycle, cycles_done=done, positions=len(positions),
-            ccx_runs=pass_runs + (1 if case.wear.bdm_solver == "ccx" else 0),
+            ccx_runs=pass_runs + bdm_runs,
             ccx_wall_s=sum(r.wall_s for r in results),
             iterations=sum(r.iterations for r in results),
             max_wear_mm=float(np.max(np.linalg.norm(disp_prescribed, axis=1))),
@@ -797,7 +821,7 @@ def run_wear(case: Case, opts: RunOptions, out_dir: Path, ccx: CcxInfo,
                     mesh_node_ids=pinion.node_ids, coordinates=pinion.coordinates,
                     history=json.dumps([asdict(h) for h in history]),
                     vtu_files=json.dumps(vtu_files), ccx_runs=ccx_runs,
-                    hint_g=hint[0], hint_angle=hint[1], rate=rate)
+                    hint_g=hint[0], hint_angle=hint[1], rate_first=rate_first)
         if not opts.keep_work:
             shutil.rmtree(out_dir / "work", ignore_errors=True)
         if progress:

@@ -7,21 +7,24 @@ from gearwear_ccx.pipeline import AdaptiveIncrement
 N = 1_000_000
 
 
-def test_increment_keeps_the_rate_change_at_twice_the_tolerance():
+def test_increment_from_the_secant_of_the_rate():
+    """dN = 2 tol |r| / |r'| with |r'| = change since the first pass / cycles done."""
     rule = AdaptiveIncrement(tolerance=0.02, safety=1.0)
-    # a step of 50k changed the rate by 4 % = 2 x tolerance: keep the step
-    assert rule.next_increment(50_000, 0.04, 100_000, N) == 50_000
-    # twice the change: half the step
-    assert rule.next_increment(50_000, 0.08, 100_000, N) == 25_000
+    # 100k cycles done, the rate changed 4 % since the first pass: dN = 0.04 / 0.04 * 100k
+    assert rule.next_increment(50_000, 0.04, 100_000, N) == 100_000
+    # twice the change: half of that
+    assert rule.next_increment(50_000, 0.08, 100_000, N) == 50_000
+    # the same change over twice the cycles is half the slope: twice the increment
+    assert rule.next_increment(100_000, 0.04, 200_000, N) == 200_000
 
 
 def test_increment_growth_and_cut_are_bounded():
     rule = AdaptiveIncrement(tolerance=0.02)
-    assert rule.next_increment(50_000, 1e-6, 0, N) == 100_000  # at most 2x
-    assert rule.next_increment(50_000, 0.0, 0, N) == 100_000
-    assert rule.next_increment(40_000, 10.0, 0, N) == 10_000  # at least 1/4
-    # never below the floor of N/400
-    assert rule.next_increment(2_500, 10.0, 0, N) == 2_500
+    assert rule.next_increment(50_000, 1e-6, 100_000, N) == 100_000  # at most 2x
+    assert rule.next_increment(50_000, 0.0, 100_000, N) == 100_000
+    assert rule.next_increment(40_000, 10.0, 100_000, N) == 10_000  # at least 1/4
+    # never below the floor of N/100
+    assert rule.next_increment(10_000, 10.0, 100_000, N) == 10_000
 
 
 def test_last_steps_split_what_is_left_evenly():
@@ -34,6 +37,7 @@ def test_last_steps_split_what_is_left_evenly():
         done += rule.clip(70_001, done, N)
         steps += 1
     assert done == N and steps == 15
+    assert rule.clip(100.0, 0, N) == 10_000  # the floor, N/100
 
 
 @pytest.mark.parametrize("first", [1 / 16, 1 / 3])
@@ -67,7 +71,7 @@ def test_adaptive_run_lands_on_n_and_grows_its_increments(tmp_path):
     dn = hist["cycle_increment"].to_numpy()
     assert dn.sum() == N and hist["cycles_done"].iloc[-1] == N
     assert dn[0] == N // 16
-    assert dn.max() >= 4 * dn[0]  # grew once the rate settled
+    assert dn.max() >= 3 * dn[0]  # grew as the rate settled (measured 62.5k -> 205k)
     assert len(dn) <= 10  # fewer updates than Model 2
     assert hist["rate_change"].iloc[1:].notna().all()
     assert "dN = auto (62,500" in res.stdout

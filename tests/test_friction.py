@@ -55,8 +55,10 @@ def test_friction_load_factor_satisfies_the_power_balance(seed):
 
 @pytest.mark.ccx
 def test_solved_contact_force_follows_the_friction_factor(seed, tmp_path):
-    """At two positions either side of C the integrated CPRESS with mu = 0.5 over the
-    frictionless one is the load factor (0.5 % of it)."""
+    """At two positions either side of C the deck applies the torque times the load
+    factor, and the integrated CPRESS with mu = 0.5 over the frictionless one follows it
+    (measured 0.15 % below C, 1.2 % above: the nodal pressure integral's own error changes
+    with the band width, i.e. with the load)."""
     from gearwear_ccx.solver import find_ccx
 
     ccx = find_ccx(None, os.environ)
@@ -69,12 +71,20 @@ def test_solved_contact_force_follows_the_friction_factor(seed, tmp_path):
         below = max((p for p in every if p.g_mm < g_c - 1.0), key=lambda p: p.g_mm)
         above = min((p for p in every if p.g_mm > g_c + 1.0), key=lambda p: p.g_mm)
         res = solve_pass(scene, scene.pinion0, [below, above], tmp_path / f"mu{mu}", ccx,
-                         RunOptions(cycle_increment=case.cycles, jobs=2), None, "test")
+                         RunOptions(cycle_increment=case.cycles, jobs=2, keep_work=True),
+                         None, "test")
+        for p in (below, above):
+            deck = (tmp_path / f"mu{mu}" / f"pos_{p.index:03d}" / "pos.inp").read_text()
+            cload = deck.split("*CLOAD\n", 1)[1].splitlines()[0]
+            applied = float(cload.split(",")[2])
+            expected = seed.torque_Nmm / seed.face_width_mm * friction_load_factor(
+                scene.geo, p.g_mm, mu)
+            assert applied == pytest.approx(expected, rel=1e-9)
         fields = pass_fields(scene, scene.pinion0, res)
         total = [sum(np.trapezoid(f.pressure[k], f.s_mm) for f in fields)
                  for k in range(len(res))]
         forces[mu] = (np.array(total), [below.g_mm, above.g_mm], scene.geo)
     (f0, gs, geo), (f5, _, _) = forces[0.0], forces[0.5]
     expected = [friction_load_factor(geo, g, 0.5) for g in gs]
-    assert f5 / f0 == pytest.approx(expected, rel=5e-3)
+    assert f5 / f0 == pytest.approx(expected, rel=0.02)
     assert expected[0] > 1.1 and expected[1] < 0.9
