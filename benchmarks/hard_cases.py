@@ -1,7 +1,7 @@
 """Hard cases of the wear loop (issue 5): what happens, measured, at the coarse settings
 the CI suite uses (tests/test_hard_cases.py asserts the behaviour recorded here).
 
-    .venv/bin/python benchmarks/hard_cases.py [--out runs/hard_cases]
+    .venv/bin/python benchmarks/hard_cases.py [--out runs/hard_cases] [--only CASE ...]
 
 Writes benchmarks/hard_cases.md and .json: per case the error against VDI 2736 in the
 band, the roughness of the applied and the unsmoothed wear (second-difference energy
@@ -33,10 +33,19 @@ def main() -> None:
     ap = argparse.ArgumentParser()
     ap.add_argument("--out", default="runs/hard_cases")
     ap.add_argument("--jobs", type=int, default=2)
+    ap.add_argument("--only", nargs="*", help="cases to (re)run; the others keep their "
+                    "recorded rows in hard_cases.json")
     args = ap.parse_args()
     ccx = find_ccx(None, os.environ)
+    recorded = {}
+    if args.only and (HERE / "hard_cases.json").is_file():
+        recorded = {r["case"]: r for r in json.loads((HERE / "hard_cases.json").read_text())}
     rows = []
     for hc in HARD_CASES:
+        if args.only and hc.name not in args.only:
+            if hc.name in recorded:
+                rows.append(recorded[hc.name])
+            continue
         case = hc.make()
         out = Path(args.out) / hc.name
         t0 = time.perf_counter()

@@ -50,6 +50,8 @@ HARD_CASES = [
              lambda: _seed(), 3),
     HardCase("fine-contact-mesh", "contact elements 2x finer (0.025 mm)",
              lambda: _with_mesh(_seed(), contact_size_mm=0.025), 3),
+    HardCase("fine-contact-mesh-4x", "contact elements 4x finer (0.0125 mm), one update",
+             lambda: _with_mesh(_seed(), contact_size_mm=0.0125), 1),
     HardCase("high-load", "twice the seed torque",
              lambda: replace(_seed(), torque_Nm=32.0), 3),
     HardCase("high-friction", "Coulomb friction mu = 0.5 in the normal load (pinion "
