@@ -64,7 +64,8 @@ def test_profile_errors_of_the_reference_against_itself_and_scaled(seed, referen
 
 @pytest.mark.ccx
 def test_default_model2_against_the_reference(seed, reference, tmp_path):
-    """The default settings' Model 2 (dN = N/10) against the converged reference."""
+    """The default settings' Model 2 (dN = N/10) against the converged reference, and
+    its wear at the pitch point (where the band's own width decides it)."""
     from gearwear_ccx.solver import find_ccx
 
     ref, _ = reference
@@ -78,8 +79,11 @@ def test_default_model2_against_the_reference(seed, reference, tmp_path):
                           ref["wear_mm"].to_numpy(), ref["in_band"].to_numpy())
     assert errs["relative_l2_band"] < L2_LIMIT
     assert errs["root"] < ROOT_LIMIT
+    assert errs["pitch"] < 0.01  # measured 0.12 % of the band's largest wear
 
 
-L2_LIMIT = 0.03  # measured: see benchmarks/RESULTS.md
-ROOT_LIMIT = 0.05
+# measured (benchmarks/RESULTS.md, row "default"): 2.16 % in the band, 4.52 % at the root;
+# most of it is the cycle increment's (forward Euler with 10 updates), see the dN rows
+L2_LIMIT = 0.025
+ROOT_LIMIT = 0.055
 
