@@ -67,11 +67,11 @@ POINTS = [
     Point("jobs_1_threads_2", "1 ccx process, 2 threads", jobs=1, threads=2),
     Point("dN_N40", "dN = N/40", dn="N/40"),
     Point("auto_1pct", "dN auto, tolerance 1 %", dn="auto:0.01"),
-    Point("ab2", "second-order update (integrator = ab2), dN = N/10",
-          wear={"integrator": "ab2"}),
-    Point("ab2_N5", "second-order update, dN = N/5", wear={"integrator": "ab2"}, dn="N/5"),
     # Model 1 (one pass, no update) of the default and of the seed's model, to price a pass
     Point("model1_default", "Model 1 (dN = N) at the default settings", dn="N/1"),
+    Point("model1_teeth_3", "Model 1 with 3 teeth per gear (2D, linear, rigid steel): the "
+          "default engine on the paper-like model's load sharing", dn="N/1",
+          mesh={"pinion_teeth": 3, "gear_teeth": 3}),
     Point("model1_paper_like", "Model 1 of the paper-like model: 3 teeth per gear, both "
           "elastic, one-layer 3D slab (0.25 mm) of quadratic elements, 0.05 mm",
           mesh={"order": 2, "pinion_teeth": 3, "gear_teeth": 3, "slab_thickness_mm": 0.25},
@@ -83,7 +83,7 @@ SWEEP_ORDER = ["default", "model1_default", "bdm_scipy", "auto_2pct", "dN_N5", "
                "mesh_0.1", "mesh_0.035", "band_1.0", "band_0.5", "model1_paper_like",
                "friction_0.25", "order_2", "elastic_master", "teeth_3", "smooth_0",
                "jobs_1_threads_2",
-               "dN_N40", "auto_1pct", "smooth_3", "jobs_1", "ab2", "ab2_N5"]
+               "dN_N40", "auto_1pct", "smooth_3", "jobs_1", "model1_teeth_3"]
 assert sorted(SWEEP_ORDER) == sorted(BY_NAME)
 
 
@@ -316,40 +316,55 @@ def render() -> None:
 
 def _paper_like(points: dict) -> dict | None:
     """The paper-like model priced by one measured pass (Model 1), its Model 2 as ten of
-    them, and its one-pass wear against the default's."""
+    them; its one-pass wear against the plane engine's with the same three teeth (the
+    load sharing of neighbouring pairs changes the wear, so that is the like-for-like
+    comparison) and against the default's single pair."""
     from gearwear_ccx.geometry import pair_geometry
     from gearwear_ccx.pipeline import vdi_band_mask
 
-    paper, m1, default = (points.get(k) for k in ("model1_paper_like", "model1_default",
-                                                   "default"))
+    paper, m1, m1_3, default = (points.get(k) for k in (
+        "model1_paper_like", "model1_default", "model1_teeth_3", "default"))
     if not paper or not m1 or "failed" in paper or "failed" in m1:
         return None
     geo = pair_geometry(_case_for(POINTS[0]).pair)
-    g = np.asarray(m1["profile"]["g_mm"])
-    as_ref = pd.DataFrame({"g_mm": g, "wear_mm": m1["profile"]["wear_mm"],
-                           "in_band": vdi_band_mask(geo, g)})
-    diff = errors_against(paper["profile"], as_ref)
+
+    def diff_to(other: dict) -> dict:
+        g = np.asarray(other["profile"]["g_mm"])
+        as_ref = pd.DataFrame({"g_mm": g, "wear_mm": other["profile"]["wear_mm"],
+                               "in_band": vdi_band_mask(geo, g)})
+        return errors_against(paper["profile"], as_ref)
+
+    def pct(d: dict) -> str:
+        return (f"{d['err_relative_l2_band'] * 100:.1f} % (relative L2 in the band; max "
+                f"{d['err_max_band'] * 100:.1f} %, at C {d['err_pitch'] * 100:.1f} %, root "
+                f"{d['err_root'] * 100:.1f} %)")
+
     model2 = 10 * paper["wall_s"]
     text = (
-        f"One pass (Model 1, N in one update), both measured in this sweep: the paper-like "
-        f"model ({paper['elements']:,} elements, {paper['nodes']:,} plane nodes, "
+        f"One pass (Model 1, N in one update), measured in this sweep: the paper-like model "
+        f"({paper['elements']:,} elements, {paper['unknowns']:,} unknowns, "
         f"{paper['positions']} positions, {paper['iterations']} Newton iterations, peak ccx "
         f"memory {paper['peak_ccx_MB']:.0f} MB) took {paper['wall_s']:.0f} s; the default "
-        f"({m1['elements']:,} elements, 1 tooth pair, 2D) {m1['wall_s']:.0f} s: "
-        f"{paper['wall_s'] / m1['wall_s']:.0f}x. The default's one-pass wear differs from "
-        f"the paper-like model's by {diff['err_relative_l2_band'] * 100:.1f} % (relative L2 "
-        f"in the band; max {diff['err_max_band'] * 100:.1f} %, at C "
-        f"{diff['err_pitch'] * 100:.1f} %, root {diff['err_root'] * 100:.1f} %). "
+        f"({m1['elements']:,} elements, {m1['unknowns']:,} unknowns, one tooth pair, 2D) "
+        f"{m1['wall_s']:.0f} s: {paper['wall_s'] / m1['wall_s']:.0f}x. ")
+    if m1_3 and "failed" not in m1_3:
+        text += (f"With the same three teeth per gear the plane engine (linear quads, rigid "
+                 f"steel) took {m1_3['wall_s']:.0f} s and its one-pass wear differs from the "
+                 f"paper-like model's by {pct(diff_to(m1_3))}. ")
+    text += (
+        f"The single-pair default differs from it by {pct(diff_to(m1))}: that is the load "
+        "sharing of the neighbouring pairs (contact ratio 1.69), a modelling choice (the "
+        "seed compares one pair with VDI 2736 eq. 7), not a discretisation error. "
         f"Model 2 of the paper-like model is ten such passes and BDM steps: about "
         f"{model2 / 60:.0f} min (extrapolated, not run), against "
         + (f"{default['wall_s']:.0f} s measured for the default's Model 2: "
            f"{model2 / default['wall_s']:.0f}x." if default else "the default's Model 2.")
-        + " The paper-like model here is solved by the same position engine (its slab "
-        "deck through `[mesh] slab_thickness_mm`); a sequential rotating pass of the same "
-        "slab costs more per pass: ../shared/NOTES.md measured 478 s for 10 increments of "
-        "a 4,742-element slab, about 3.5 s per Newton iteration with 2 threads, and coarse "
+        + " The paper-like model is solved here by the same position engine (its slab deck "
+        "through `[mesh] slab_thickness_mm`); a sequential rotating pass of such a slab "
+        "costs more per pass: ../shared/NOTES.md measured 478 s for 10 increments of a "
+        "4,742-element slab (about 3.5 s per Newton iteration with 2 threads), and coarse "
         "increments corrupt CSLIP.")
-    return {"text": text, "model2_wall_s": model2, "diff": diff}
+    return {"text": text, "model2_wall_s": model2}
 
 
 def _plot(rows: list[dict], paper: dict | None, path: Path) -> None:

@@ -82,7 +82,6 @@ class WearSettings:
     min_element_quality: float = 0.05  # stop when the worn mesh's scaled Jacobian drops below
     max_roughness: float = 100.0  # stop when the applied wear's roughness rises past this
     bdm_solver: str = "ccx"  # "ccx": the BDM step as a CalculiX deck; "scipy": same solve
-    integrator: str = "euler"  # "euler": dh = dN r (seed, PrePoMax); "ab2": 2nd order
 
 
 @dataclass(frozen=True)
@@ -249,7 +248,6 @@ SCHEMA: dict[str, dict[str, tuple[Checker, Any]]] = {
         "min_element_quality": (_number(0.0, 1.0), 0.05),
         "max_roughness": (_number(0.0, lo_open=True), 100.0),
         "bdm_solver": (_string(("ccx", "scipy")), "ccx"),
-        "integrator": (_string(("euler", "ab2")), "euler"),
     },
     "material": {
         "youngs_modulus_MPa": (_number(0.0, lo_open=True, unit="MPa"), _REQUIRED),

@@ -581,13 +581,6 @@ def _check_run_folder(out_dir: Path, fingerprint: str, resume: bool) -> dict | N
     return state
 
 
-def adams_bashforth_rate(rate: np.ndarray, slope: np.ndarray, increment: float) -> np.ndarray:
-    """The rate that makes a step of ``increment`` second order (variable-step
-    Adams-Bashforth): r_k + increment/2 * dr/dN, with dr/dN = (r_k - r_(k-1)) / dN_(k-1)
-    from the last two passes (``slope``)."""
-    return rate + 0.5 * increment * slope
-
-
 def lowpass(s_mm: np.ndarray, values: np.ndarray, sigma_mm: float,
             use: np.ndarray | None = None) -> np.ndarray:
     """Gaussian-weighted mean along the flank of the ``use`` nodes (default all; weights
@@ -598,18 +591,13 @@ def lowpass(s_mm: np.ndarray, values: np.ndarray, sigma_mm: float,
     return (w @ values) / np.maximum(w.sum(axis=1), 1e-300)
 
 
-def _band_l2_weights(geo: PairGeometry, scene: _Scene
-                     ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-    """g, the VDI band mask and the inner path (the band with the pitch point: A..E
-    without its outer 10 % at each end) of the reference chain's nodes."""
+def _band_l2_weights(geo: PairGeometry, scene: _Scene) -> tuple[np.ndarray, np.ndarray]:
+    """g and the VDI band mask of the reference chain's nodes (original mesh)."""
     xy = _chain_xy(scene.pinion0, scene.slave_chains[scene.reference_chain])
     g = flank_g(geo, xy, scene.pinion0.center)
     r = np.hypot(*(xy - np.asarray(scene.pinion0.center)).T)
     on_involute = (r < geo.pinion.tip_radius_mm - 1e-6) & (r >= geo.pinion.form_radius_mm - 1e-6)
-    loa = geo.line_of_action
-    length = loa.g_E_mm - loa.g_A_mm
-    inner = on_involute & (g >= loa.g_A_mm + 0.1 * length) & (g <= loa.g_E_mm - 0.1 * length)
-    return g, on_involute & vdi_band_mask(geo, g), inner
+    return g, on_involute & vdi_band_mask(geo, g)
 
 
 @dataclass
@@ -673,7 +661,7 @@ def run_wear(case: Case, opts: RunOptions, out_dir: Path, ccx: CcxInfo,
     geo = scene.geo
     positions = pass_positions(case, geo, 0.0)
     vdi = vdi_wear(case, geo=geo)
-    g_ref, band_ref, inner_ref = _band_l2_weights(geo, scene)
+    g_ref, band_ref = _band_l2_weights(geo, scene)
     # the rate change is judged on profiles low-passed (within the band) over a position
     # step: the position grid, staggered from pass to pass, leaves noise on that scale in
     # each pass's rate that averages out in the accumulated wear and is no error of dN
@@ -708,7 +696,6 @@ def run_wear(case: Case, opts: RunOptions, out_dir: Path, ccx: CcxInfo,
     done = 0
     hint: tuple[np.ndarray, np.ndarray] | None = None  # (g, angle) of the last pass
     rate_first: np.ndarray | None = None  # wear per load cycle of the first pass (ref chain)
-    lp_inner_prev: np.ndarray | None = None  # last pass's low-passed rate (integrator ab2)
     dn_prev = 0
     if saved is not None:
         hint = (saved["hint_g"], saved["hint_angle"])
@@ -722,7 +709,6 @@ def run_wear(case: Case, opts: RunOptions, out_dir: Path, ccx: CcxInfo,
         done = history[-1].cycles_done
         dn_prev = history[-1].cycle_increment
         rate_first = saved["rate_first"] if "rate_first" in saved else None
-        lp_inner_prev = saved["lp_inner_prev"] if "lp_inner_prev" in saved else None
         if progress:
             progress(f"resuming after cycle {cycle} ({done:,} of {total:,} load cycles)")
     while done < total:
@@ -741,15 +727,6 @@ def run_wear(case: Case, opts: RunOptions, out_dir: Path, ccx: CcxInfo,
         integral, _ = pressure_slide_integral(ref_field, case.wear.quadrature)
         rate = archard_depth(integral, kw, 1.0)  # mm per load cycle on the reference flank
         lp_rate = lowpass(ref_field.s_mm, rate, sigma, band_ref)
-        applied_rate = rate
-        if case.wear.integrator == "ab2" and lp_inner_prev is not None:
-            # second order (Adams-Bashforth, variable step) on the smooth part of the rate:
-            # the change since the last pass, low-passed on the inner path (no tip-corner
-            # peaks, no node-scale noise to amplify), extrapolated over half the step
-            lp_inner = lowpass(ref_field.s_mm, rate, sigma, inner_ref)
-            slope = np.where(inner_ref, lp_inner - lp_inner_prev, 0.0) / dn_prev
-        else:
-            slope = None
         rate_change = (relative_l2(g_ref, lowpass(ref_field.s_mm, rate_first, sigma, band_ref),
                                    lp_rate, band_ref)
                        if rate_first is not None else float("nan"))
@@ -767,9 +744,7 @@ def run_wear(case: Case, opts: RunOptions, out_dir: Path, ccx: CcxInfo,
         cuts = 0
         while True:
             try:
-                if slope is not None:
-                    applied_rate = adams_bashforth_rate(rate, slope, dn)
-                worn = _apply_wear(scene, pinion, raw, applied_rate, ref_field.s_mm, dn,
+                worn = _apply_wear(scene, pinion, raw, rate, ref_field.s_mm, dn,
                                    out_dir / "work" / f"bdm_{cycle:03d}", ccx, opts,
                                    f"the worn pinion mesh after cycle {cycle}")
                 if adaptive is None:
@@ -802,7 +777,6 @@ def run_wear(case: Case, opts: RunOptions, out_dir: Path, ccx: CcxInfo,
         raw, smoothed, pinion, quality = worn.raw, worn.smoothed, worn.pinion, worn.quality
         done += dn
         dn_prev = dn
-        lp_inner_prev = lowpass(ref_field.s_mm, rate, sigma, inner_ref)
         if rate_first is None:
             rate_first = rate
         # per-cycle outputs, written before the next cycle starts
@@ -847,8 +821,7 @@ def run_wear(case: Case, opts: RunOptions, out_dir: Path, ccx: CcxInfo,
                     mesh_node_ids=pinion.node_ids, coordinates=pinion.coordinates,
                     history=json.dumps([asdict(h) for h in history]),
                     vtu_files=json.dumps(vtu_files), ccx_runs=ccx_runs,
-                    hint_g=hint[0], hint_angle=hint[1], rate_first=rate_first,
-                    lp_inner_prev=lp_inner_prev)
+                    hint_g=hint[0], hint_angle=hint[1], rate_first=rate_first)
         if not opts.keep_work:
             shutil.rmtree(out_dir / "work", ignore_errors=True)
         if progress:
@@ -937,6 +910,6 @@ def wear_profile(scene: _Scene, geo: PairGeometry, chains: list[SurfaceChain],
     return pd.concat(frames, ignore_index=True)
 
 
-__all__ = ["AdaptiveIncrement", "RunOptions", "RunSummary", "adams_bashforth_rate",
-           "build_scene", "check_stability", "friction_load_factor", "pass_fields",
-           "pass_positions", "profile_errors", "run_wear", "solve_pass", "wear_profile"]
+__all__ = ["AdaptiveIncrement", "RunOptions", "RunSummary", "build_scene", "check_stability",
+           "friction_load_factor", "pass_fields", "pass_positions", "profile_errors",
+           "run_wear", "solve_pass", "wear_profile"]

@@ -76,33 +76,3 @@ def test_adaptive_run_lands_on_n_and_grows_its_increments(tmp_path):
     assert hist["rate_change"].iloc[1:].notna().all()
     assert "dN = auto (62,500" in res.stdout
     assert (tmp_path / "out" / "wear_vs_vdi.png").is_file()
-
-
-def test_adams_bashforth_step_is_second_order():
-    """On dh/dN = c - lam h (wear that slows as the flank conforms), 10 and 20 steps of
-    the loop's update: Euler's error halves, the Adams-Bashforth update's falls about 4x
-    and is far smaller at 10 steps (the first step of both is Euler)."""
-    import numpy as np
-
-    from gearwear_ccx.pipeline import adams_bashforth_rate
-
-    c, lam, n_total = 1.0, 2.0, 1.0
-    exact = c / lam * (1 - np.exp(-lam * n_total))
-
-    def integrate(steps: int, second_order: bool) -> float:
-        dn = n_total / steps
-        h, r_prev = 0.0, None
-        for _ in range(steps):
-            r = c - lam * h
-            rate = r
-            if second_order and r_prev is not None:
-                rate = adams_bashforth_rate(np.array([r]), np.array([(r - r_prev) / dn]),
-                                            dn)[0]
-            h, r_prev = h + dn * rate, r
-        return abs(h - exact) / exact
-
-    e10, e20 = integrate(10, False), integrate(20, False)
-    a10, a20 = integrate(10, True), integrate(20, True)
-    assert e10 / e20 == pytest.approx(2.0, rel=0.1)
-    assert a10 / a20 > 3.0
-    assert a10 < 0.25 * e10

@@ -47,6 +47,16 @@ def test_three_updates_with_and_without_smoothing(ccx, tmp_path, name):
         assert last["oscillation_ratio"] == pytest.approx(last["oscillation_ratio_raw"])
 
 
+def test_contact_mesh_four_times_finer(ccx, tmp_path):
+    """0.0125 mm contact elements (11,500 in the pinion): one update of 300k cycles wears
+    about one element size; the mesh keeps its quality and the wear follows VDI 2736."""
+    summary, hist = _run("fine-contact-mesh-4x", ccx, tmp_path)
+    assert summary.counts["pinion_elements"] > 10_000
+    assert hist["min_scaled_jacobian"].min() > 0.2
+    assert summary.error_vs_vdi["relative_l2_band"] < 0.12
+    assert hist["retries"].sum() == 0
+
+
 def test_high_load(ccx, tmp_path):
     summary, hist = _run("high-load", ccx, tmp_path)
     assert summary.error_vs_vdi["relative_l2_band"] < 0.15  # measured 11.9 %
