@@ -383,10 +383,11 @@ def _plot(rows: list[dict], paper: dict | None, path: Path) -> None:
     if paper and paper.get("model2_wall_s"):
         ax.axvline(paper["model2_wall_s"], color="tab:gray", ls="--")
         ax.annotate("paper-like deck, Model 2 (extrapolated from a measured pass)",
-                    (paper["model2_wall_s"], ax.get_ylim()[1] * 0.9), rotation=90,
+                    (paper["model2_wall_s"], 40.0), rotation=90,
                     fontsize=7, ha="right", va="top")
     ax.axhline(2.0, color="tab:green", ls=":", label="2 % target")
     ax.set_xscale("log")
+    ax.set_yscale("log")
     ax.set_xlabel("wall time for N = 1e6 cycles / s (2 cores)")
     ax.set_ylabel("relative L2 error vs converged reference (band) / %")
     ax.set_title("seed case: time against error, one lever at a time from the default (*)")
