@@ -56,13 +56,20 @@ class Slab:
                 + [n + 2 * self.offset for n in corners])
 
 
+def _corner_nodes(gm: GearMesh) -> tuple[bool, np.ndarray]:
+    """Whether the mesh is quadratic, and the ids of its element corner nodes (the ones
+    that get a mid-thickness node in a quadratic slab)."""
+    quadratic = any(t in ("tri6", "quad8") for t in gm.elements)
+    corner_ids = np.unique(np.concatenate(
+        [conn[:, :_CORNERS[t]].ravel() for t, conn in gm.elements.items()]))
+    return quadratic, corner_ids
+
+
 def through_thickness(gm: GearMesh, ids: np.ndarray, slab: Slab) -> tuple[np.ndarray,
                                                                          np.ndarray]:
     """Slab ids of plane nodes ``ids`` on every layer, with the plane id each comes from."""
     ids = np.asarray(ids)
-    corner_ids = np.unique(np.concatenate(
-        [conn[:, :_CORNERS[t]].ravel() for t, conn in gm.elements.items()]))
-    quadratic = any(t in ("tri6", "quad8") for t in gm.elements)
+    quadratic, corner_ids = _corner_nodes(gm)
     corners = np.intersect1d(ids, corner_ids)
     source = np.concatenate([ids, ids] + ([corners] if quadratic else []))
     return slab.layer_ids(ids, quadratic, corners), source
@@ -123,10 +130,8 @@ def _gear_context(gm: GearMesh, element_types: dict[str, str], slab: Slab | None
         raise ValueError(f"{gm.name} node ids are not contiguous")
     nodes = [(int(n), float(x), float(y), 0.0)
              for n, (x, y) in zip(gm.node_ids, gm.coordinates, strict=True)]
-    quadratic = any(t in ("tri6", "quad8") for t in gm.elements)
-    corner_ids = np.unique(np.concatenate(
-        [conn[:, :_CORNERS[t]].ravel() for t, conn in gm.elements.items()]))
     if slab is not None:
+        quadratic, corner_ids = _corner_nodes(gm)
         index = {int(n): i for i, n in enumerate(gm.node_ids)}
         t = slab.thickness_mm
         nodes += [(n + slab.offset, x, y, t) for n, x, y, _ in nodes]
@@ -137,12 +142,9 @@ def _gear_context(gm: GearMesh, element_types: dict[str, str], slab: Slab | None
     for tname in sorted(gm.elements):
         conn = gm.elements[tname]
         ids = gm.element_ids[tname]
-        if slab is None:
-            rows = [_element_line([int(e), *map(int, row)])
-                    for e, row in zip(ids, conn, strict=True)]
-        else:
-            rows = [_element_line([int(e), *slab.element_row(tname, row)])
-                    for e, row in zip(ids, conn, strict=True)]
+        rows = [_element_line([int(e), *(map(int, row) if slab is None
+                                         else slab.element_row(tname, row))])
+                for e, row in zip(ids, conn, strict=True)]
         blocks.append({"ccx_type": element_types[tname], "rows": rows})
     sets = dict(gm.node_sets)
     if slab is not None:  # plane meshes write NODES as a GENERATE range
@@ -152,7 +154,7 @@ def _gear_context(gm: GearMesh, element_types: dict[str, str], slab: Slab | None
         if k == "ALL":
             continue
         if slab is not None and k in _THROUGH_THICKNESS_SETS:
-            v = slab.layer_ids(np.asarray(v), quadratic, np.intersect1d(v, corner_ids))
+            v = through_thickness(gm, v, slab)[0]
         node_sets.append((gm.set_name(k), _id_lines(v)))
     face_shift = 0 if slab is None else 2  # plane edge S1.. is face S3.. of the solid
     surfaces = [(gm.set_name(k) + "_S", [(int(e), int(f) + face_shift) for e, f in v])
@@ -174,7 +176,7 @@ def render_gear_meshes(gears: Sequence[GearMesh], case_name: str, roll_rad: floa
               "elements": sum(gm.n_elements for gm in gears)}
     return env.get_template("mesh.inp.j2").render(
         version=__version__, case_name=case_name, counts=counts, roll_rad=roll_rad,
-        gears=contexts, plane=slab is None,
+        gears=contexts,
     )
 
 
@@ -193,8 +195,7 @@ def write_mesh_inp(pair_mesh: PairMesh, case_name: str, path: str | Path) -> Pat
 
 __all__ = ["PLANE_STRAIN_TYPES", "SLAB_TYPES", "PositionDeck", "Slab", "render_gear_meshes",
            "render_mesh", "render_position_deck", "slab_for", "template_environment",
-           "through_thickness",
-           "write_mesh_inp"]
+           "through_thickness", "write_mesh_inp"]
 
 
 

@@ -591,13 +591,18 @@ def lowpass(s_mm: np.ndarray, values: np.ndarray, sigma_mm: float,
     return (w @ values) / np.maximum(w.sum(axis=1), 1e-300)
 
 
+def _on_involute(geo: PairGeometry, radius_mm: np.ndarray) -> np.ndarray:
+    """Pinion flank points on the involute (where VDI 2736 is defined): form to tip."""
+    return ((radius_mm < geo.pinion.tip_radius_mm - 1e-6)
+            & (radius_mm >= geo.pinion.form_radius_mm - 1e-6))
+
+
 def _band_l2_weights(geo: PairGeometry, scene: _Scene) -> tuple[np.ndarray, np.ndarray]:
     """g and the VDI band mask of the reference chain's nodes (original mesh)."""
     xy = _chain_xy(scene.pinion0, scene.slave_chains[scene.reference_chain])
     g = flank_g(geo, xy, scene.pinion0.center)
     r = np.hypot(*(xy - np.asarray(scene.pinion0.center)).T)
-    on_involute = (r < geo.pinion.tip_radius_mm - 1e-6) & (r >= geo.pinion.form_radius_mm - 1e-6)
-    return g, on_involute & vdi_band_mask(geo, g)
+    return g, _on_involute(geo, r) & vdi_band_mask(geo, g)
 
 
 @dataclass
@@ -688,6 +693,7 @@ def run_wear(case: Case, opts: RunOptions, out_dir: Path, ccx: CcxInfo,
     chains = scene.slave_chains
     n_nodes = [len(ch.node_ids) for ch in chains]
     raw = [np.zeros((n, 2)) for n in n_nodes]  # accumulated unsmoothed wear vectors
+    ids = np.concatenate([ch.node_ids for ch in chains])
     pinion = scene.pinion0
     history: list[CycleRecord] = []
     vtu_files: list[tuple[float, str]] = []
@@ -743,15 +749,16 @@ def run_wear(case: Case, opts: RunOptions, out_dir: Path, ccx: CcxInfo,
                 dn = min(dn, adaptive.clip(dn_prev, done, total))
         cuts = 0
         while True:
+            profile = None  # of this attempt, kept for the outputs when it is accepted
             try:
                 worn = _apply_wear(scene, pinion, raw, rate, ref_field.s_mm, dn,
                                    out_dir / "work" / f"bdm_{cycle:03d}", ccx, opts,
                                    f"the worn pinion mesh after cycle {cycle}")
                 if adaptive is None:
                     break
-                rough, _ = oscillation_ratios(
-                    wear_profile(scene, geo, chains, worn.smoothed, worn.raw, vdi,
-                                 (done + dn) / total), scene.reference_chain)
+                profile = wear_profile(scene, geo, chains, worn.smoothed, worn.raw, vdi,
+                                       (done + dn) / total)
+                rough, _ = oscillation_ratios(profile, scene.reference_chain)
                 rising = not history or rough > history[-1].oscillation_ratio
                 if worn.quality < case.wear.min_element_quality:
                     reason = f"minimum scaled Jacobian {worn.quality:.3f}"
@@ -780,7 +787,6 @@ def run_wear(case: Case, opts: RunOptions, out_dir: Path, ccx: CcxInfo,
         if rate_first is None:
             rate_first = rate
         # per-cycle outputs, written before the next cycle starts
-        ids = np.concatenate([ch.node_ids for ch in chains])
         disp_prescribed = np.vstack(smoothed)
         wear_vec = np.zeros((scene.pinion0.n_nodes, 2))
         wear_raw_all = np.zeros_like(wear_vec)
@@ -791,7 +797,8 @@ def run_wear(case: Case, opts: RunOptions, out_dir: Path, ccx: CcxInfo,
         _write_vtu(out_dir / vtu, pinion, wear_vec, wear_raw_all)
         vtu_files.append((done, vtu))
         _write_pvd(out_dir / "wear.pvd", vtu_files)
-        profile = wear_profile(scene, geo, chains, smoothed, raw, vdi, done / total)
+        if profile is None:
+            profile = wear_profile(scene, geo, chains, smoothed, raw, vdi, done / total)
         err = relative_l2(profile["g_mm"].to_numpy(), profile["wear_mm"].to_numpy(),
                           profile["vdi_wear_mm"].to_numpy(),
                           profile["in_band"].to_numpy())
@@ -895,8 +902,7 @@ def wear_profile(scene: _Scene, geo: PairGeometry, chains: list[SurfaceChain],
         xy = _chain_xy(scene.pinion0, chain)
         g = flank_g(geo, xy, scene.pinion0.center)
         r = np.hypot(*(xy - np.asarray(scene.pinion0.center)).T)
-        on_involute = (r < geo.pinion.tip_radius_mm - 1e-6) & (r >= geo.pinion.form_radius_mm
-                                                               - 1e-6)
+        on_involute = _on_involute(geo, r)
         vdi_w = vdi.wear_at_g(g) * fraction_of_cycles
         vdi_w = np.where(on_involute, vdi_w, np.nan)
         frames.append(pd.DataFrame({
