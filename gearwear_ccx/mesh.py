@@ -375,6 +375,32 @@ def mesh_pair(case: Case, pinion_roll_rad: float = 0.0, geo: PairGeometry | None
                     notes=tuple(notes))
 
 
+def contact_layer(gm: GearMesh, surface: str = "CONTACT") -> GearMesh:
+    """The gear reduced to the elements that carry ``surface``: all a rigid master needs.
+
+    With every node held, the master's elements only give ccx its contact faces, but ccx
+    still assembles each of them in every Newton iteration (a third of a position's time
+    on the seed mesh). Nodes and node sets are kept as they are, so ids stay contiguous
+    and every set the decks name still exists; the unattached nodes are held and carry
+    no unknowns. Surfaces are cut to the kept elements.
+    """
+    faces = gm.surfaces[surface]
+    keep = np.unique(faces[:, 0])
+    elements, element_ids = {}, {}
+    for tname, ids in gm.element_ids.items():
+        mask = np.isin(ids, keep)
+        if mask.any():
+            elements[tname] = gm.elements[tname][mask]
+            element_ids[tname] = ids[mask]
+    surfaces = {}
+    for name, f in gm.surfaces.items():
+        f = f[np.isin(f[:, 0], keep)]
+        if len(f):
+            surfaces[name] = f
+    return GearMesh(gm.name, gm.center, gm.rotation_rad, gm.node_ids, gm.coordinates,
+                    elements, element_ids, dict(gm.node_sets), surfaces)
+
+
 # --------------------------------------------------------------------------------------
 # Export
 # --------------------------------------------------------------------------------------

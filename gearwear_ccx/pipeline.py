@@ -38,7 +38,7 @@ from .deck import (
 )
 from .errors import InputError, MeshError
 from .geometry import PairGeometry, pair_geometry
-from .mesh import GearMesh, PairMesh, mesh_pair
+from .mesh import GearMesh, PairMesh, contact_layer, mesh_pair
 from .results import read_dat_nodes, read_frd
 from .solver import CcxInfo, SolverDivergence, run_ccx
 from .vdi2736 import VdiResult, vdi_wear
@@ -507,6 +507,8 @@ def build_scene(case: Case, geo: PairGeometry | None = None) -> tuple[_Scene, Pa
     geo = geo or pair_geometry(case.pair)
     pm = mesh_pair(case, 0.0, geo)
     rigid = case.master_is_rigid()
+    if rigid:  # a held master needs only the elements under its contact faces
+        pm = replace(pm, gear=contact_layer(pm.gear))
     slave = surface_chains(pm.pinion, "CONTACT")
     master = surface_chains(pm.gear, "CONTACT")
     rot_node = pm.counts()["nodes"] + 1

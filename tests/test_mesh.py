@@ -7,7 +7,7 @@ import pytest
 
 from gearwear_ccx.case import MeshSettings
 from gearwear_ccx.geometry import pair_geometry
-from gearwear_ccx.mesh import FACE_CORNERS, mesh_pair, to_meshio
+from gearwear_ccx.mesh import FACE_CORNERS, contact_layer, mesh_pair, to_meshio
 
 
 @pytest.fixture(scope="module")
@@ -132,3 +132,25 @@ def test_linear_triangles_option():
     assert "FLANK_0" in pm.pinion.node_sets and "FLANK_P1" in pm.gear.node_sets
     m = to_meshio(pm)
     assert m.points.shape[0] == pm.counts()["nodes"]
+
+
+def test_contact_layer_keeps_only_the_contact_elements(seed_mesh):
+    """A rigid master is written as the elements under its contact faces: same nodes and
+    node sets (ids stay contiguous for the decks), surfaces cut to the kept elements."""
+    _, _, pm = seed_mesh
+    gear = pm.gear
+    layer = contact_layer(gear)
+    contact_elements = set(gear.surfaces["CONTACT"][:, 0].tolist())
+    kept = set(np.concatenate(list(layer.element_ids.values())).tolist())
+    assert kept == contact_elements
+    assert layer.n_elements < gear.n_elements / 5
+    assert np.array_equal(layer.node_ids, gear.node_ids)
+    assert layer.node_sets.keys() == gear.node_sets.keys()
+    assert np.array_equal(layer.surfaces["CONTACT"], gear.surfaces["CONTACT"])
+    for name, faces in layer.surfaces.items():
+        assert set(faces[:, 0].tolist()) <= contact_elements, name
+    for tname, conn in layer.elements.items():  # rows travel with their ids
+        full = dict(zip(gear.element_ids[tname].tolist(), map(tuple, gear.elements[tname]),
+                        strict=True))
+        for eid, row in zip(layer.element_ids[tname], conn, strict=True):
+            assert full[int(eid)] == tuple(row)

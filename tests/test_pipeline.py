@@ -184,3 +184,27 @@ def test_slab_position_matches_the_plane_model(seed, ccx, tmp_path):
     assert max(slab.pressure.values()) == pytest.approx(max(plane.pressure.values()), rel=0.02)
     assert slab.angle_rad == pytest.approx(plane.angle_rad, rel=0.01)
     assert set(slab.pressure) == set(plane.pressure)  # same contact nodes on the z = 0 face
+
+
+def test_rigid_master_layer_gives_the_full_gears_result(seed, ccx, tmp_path, monkeypatch):
+    """The rigid steel gear reduced to its contact layer (build_scene) solves the same
+    position as the fully meshed gear: same contact nodes, pressures and angle to print
+    precision (measured: identical .frd pinion values, 25-30 % less ccx time)."""
+    import gearwear_ccx.pipeline as pipeline
+
+    results = {}
+    for label in ("layer", "full"):
+        if label == "full":
+            monkeypatch.setattr(pipeline, "contact_layer", lambda gm: gm)
+        scene, pm = build_scene(seed)
+        g_c = scene.geo.line_of_action.g_C_mm
+        pos = min(pass_positions(seed, scene.geo), key=lambda p: abs(p.g_mm - g_c))
+        (r,) = solve_pass(scene, scene.pinion0, [pos], tmp_path / label, ccx,
+                          RunOptions(cycle_increment=seed.cycles, jobs=1), None, "test")
+        results[label] = (pm.gear.n_elements, r)
+    (n_layer, layer), (n_full, full) = results["layer"], results["full"]
+    assert n_layer < n_full / 5
+    assert set(layer.pressure) == set(full.pressure)
+    for node, p in full.pressure.items():
+        assert layer.pressure[node] == pytest.approx(p, rel=1e-5, abs=1e-6)
+    assert layer.angle_rad == pytest.approx(full.angle_rad, rel=1e-6)
