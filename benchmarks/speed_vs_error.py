@@ -45,18 +45,27 @@ class Point:
 
 
 # The default first; then one lever at a time (in the order the sweep runs them).
+SEED_MESH = 0.05  # mm, the seed's contact mesh (the default before round 2)
 POINTS = [
-    Point("default", "default: 0.05 mm linear quads, 1 tooth pair, rigid steel, "
-          "0.75 half-widths, dN = N/10, 1 binomial pass, ccx BDM"),
+    Point("default", "default: contact mesh 0.045 mm, linear quads, 1 tooth pair, rigid "
+          "steel (its contact layer), 0.75 half-widths, dN = N/10, 1 binomial pass, ccx BDM"),
     Point("bdm_scipy", "BDM solved with scipy.sparse", wear={"bdm_solver": "scipy"}),
     Point("auto_2pct", "dN auto, tolerance 2 %", dn="auto:0.02"),
+    Point("auto_5pct", "dN auto, tolerance 5 %", dn="auto:0.05"),
+    Point("auto_5.5pct", "dN auto, tolerance 5.5 %", dn="auto:0.055"),
+    Point("auto_6pct", "dN auto, tolerance 6 %", dn="auto:0.06"),
+    Point("auto_7pct", "dN auto, tolerance 7 %", dn="auto:0.07"),
+    Point("auto_10pct", "dN auto, tolerance 10 %", dn="auto:0.1"),
     Point("dN_N5", "dN = N/5", dn="N/5"),
+    Point("dN_N8", "dN = N/8", dn="N/8"),
     Point("dN_N20", "dN = N/20", dn="N/20"),
     Point("mesh_0.1", "contact mesh 0.1 mm", mesh={"contact_size_mm": 0.1}),
     Point("mesh_0.035", "contact mesh 0.035 mm", mesh={"contact_size_mm": 0.035}),
+    Point("mesh_0.04", "contact mesh 0.04 mm", mesh={"contact_size_mm": 0.04}),
+    Point("mesh_0.05", "contact mesh 0.05 mm (the seed's)", mesh={"contact_size_mm": SEED_MESH}),
     Point("band_1.0", "positions 1.0 half-width apart", wear={"band_step_fraction": 1.0}),
     Point("band_0.5", "positions 0.5 half-width apart", wear={"band_step_fraction": 0.5}),
-    Point("order_2", "quadratic elements (0.05 mm)", mesh={"order": 2}),
+    Point("order_2", "quadratic elements", mesh={"order": 2}),
     Point("friction_0.25", "friction mu = 0.25 (the seed's) in the normal load",
           wear={"friction_coefficient": 0.25}),
     Point("elastic_master", "steel gear elastic (rim held)", wear={"rigid_master": "no"}),
@@ -66,7 +75,6 @@ POINTS = [
     Point("jobs_1", "1 ccx process, 1 thread", jobs=1),
     Point("jobs_1_threads_2", "1 ccx process, 2 threads", jobs=1, threads=2),
     Point("dN_N40", "dN = N/40", dn="N/40"),
-    Point("auto_1pct", "dN auto, tolerance 1 %", dn="auto:0.01"),
     # Model 1 (one pass, no update) of the default and of the seed's model, to price a pass
     Point("model1_default", "Model 1 (dN = N) at the default settings", dn="N/1"),
     Point("model1_teeth_3", "Model 1 with 3 teeth per gear (2D, linear, rigid steel): the "
@@ -74,16 +82,19 @@ POINTS = [
           mesh={"pinion_teeth": 3, "gear_teeth": 3}),
     Point("model1_paper_like", "Model 1 of the paper-like model: 3 teeth per gear, both "
           "elastic, one-layer 3D slab (0.25 mm) of quadratic elements, 0.05 mm",
-          mesh={"order": 2, "pinion_teeth": 3, "gear_teeth": 3, "slab_thickness_mm": 0.25},
+          mesh={"order": 2, "pinion_teeth": 3, "gear_teeth": 3, "slab_thickness_mm": 0.25,
+                "contact_size_mm": SEED_MESH},
           wear={"rigid_master": "no"}, dn="N/1"),
 ]
 BY_NAME = {p.name: p for p in POINTS}
 # the order the sweep runs them: the most telling first
-SWEEP_ORDER = ["default", "model1_default", "bdm_scipy", "auto_2pct", "dN_N5", "dN_N20",
-               "mesh_0.1", "mesh_0.035", "band_1.0", "band_0.5", "model1_paper_like",
-               "friction_0.25", "order_2", "elastic_master", "teeth_3", "smooth_0",
-               "jobs_1_threads_2",
-               "dN_N40", "auto_1pct", "smooth_3", "jobs_1", "model1_teeth_3"]
+SWEEP_ORDER = ["default", "mesh_0.04", "mesh_0.05", "mesh_0.035",
+               "model1_default", "dN_N5", "dN_N8", "auto_10pct", "auto_7pct", "auto_6pct",
+               "auto_5.5pct", "auto_5pct", "auto_2pct",
+               "model1_paper_like", "model1_teeth_3", "dN_N20", "dN_N40",
+               "bdm_scipy", "mesh_0.1", "band_1.0", "band_0.5", "friction_0.25", "order_2",
+               "elastic_master", "teeth_3", "smooth_0", "smooth_3", "jobs_1",
+               "jobs_1_threads_2"]
 assert sorted(SWEEP_ORDER) == sorted(BY_NAME)
 
 
@@ -243,16 +254,43 @@ def _pct(v) -> str:
     return "-" if v is None or not np.isfinite(v) else f"{v * 100:.2f}"
 
 
+def _lever(row: dict) -> str:
+    point = BY_NAME.get(row["name"])
+    return point.lever if point else row["lever"]
+
+
+def _table(rows: list[dict], failed: list[dict], star: str = " (default)") -> list[str]:
+    lines = ["| point | lever | wall / s | ccx / s | ccx runs | updates | iterations "
+             "| peak ccx / MB | unknowns | L2 | max | C | root | vs VDI |",
+             "|---|---|---|---|---|---|---|---|---|---|---|---|---|---|"]
+    for r in sorted(rows, key=lambda r: r["wall_s"]):
+        mark = star if r["name"] == "default" else ""
+        lines.append(
+            f"| {r['name']}{mark} | {r['lever']} | {r['wall_s']:.0f} | {r['ccx_s']:.0f} "
+            f"| {r['ccx_runs']} | {r['updates']} | {r['iterations']} "
+            f"| {r['peak_ccx_MB']:.0f} | {r['unknowns']:,} | {_pct(r['err_relative_l2_band'])} "
+            f"| {_pct(r['err_max_band'])} | {_pct(r['err_pitch'])} | {_pct(r['err_root'])} "
+            f"| {_pct(r['error_vs_vdi'])} |")
+    for r in failed:
+        lines.append(f"| {r['name']} | {r['lever']} | failed: {' '.join(r['failed'])} "
+                     "| | | | | | | | | | | |")
+    return lines
+
+
 def render() -> None:
     """RESULTS.md (table, plot, the hand-written notes below the marker) and the PNG."""
     results = _load_results()
     ref = json.loads(REFERENCE_JSON.read_text())
     reference = load_reference()
-    rows = [r | errors_against(r["profile"], reference) for r in results["points"].values()
-            if "failed" not in r and r["dN"] != "N/1"]
+    rows = [r | errors_against(r["profile"], reference) | {"lever": _lever(r)}
+            for r in results["points"].values() if "failed" not in r and r["dN"] != "N/1"]
     failed = [r for r in results["points"].values() if "failed" in r]
+    round1 = results.get("round1", {})
+    rows1 = [r | errors_against(r["profile"], reference)
+             for r in round1.get("points", {}).values()
+             if "failed" not in r and r["dN"] != "N/1"]
     png = HERE / "speed_vs_error.png"
-    _plot(rows, _paper_like(results["points"]), png)
+    _plot(rows, rows1, _paper_like(results["points"]), png)
     md = HERE / "RESULTS.md"
     kept = md.read_text().split(NOTES_MARKER, 1)[1] if md.is_file() and NOTES_MARKER in \
         md.read_text() else "\n"
@@ -278,30 +316,31 @@ def render() -> None:
         "(two run at once unless said). Memory: peak resident size of the largest ccx "
         "process.",
         "",
-        "| point | lever | wall / s | ccx / s | ccx runs | updates | iterations | peak ccx / MB "
-        "| unknowns | L2 | max | C | root | vs VDI |",
-        "|---|---|---|---|---|---|---|---|---|---|---|---|---|---|",
+        "## Round 2: the current code and default",
+        "",
+        *_table(rows, failed),
     ]
-    for r in sorted(rows, key=lambda r: r["wall_s"]):
-        star = " (default)" if r["name"] == "default" else ""
-        lines.append(
-            f"| {r['name']}{star} | {r['lever']} | {r['wall_s']:.0f} | {r['ccx_s']:.0f} "
-            f"| {r['ccx_runs']} | {r['updates']} | {r['iterations']} "
-            f"| {r['peak_ccx_MB']:.0f} | {r['unknowns']:,} | {_pct(r['err_relative_l2_band'])} "
-            f"| {_pct(r['err_max_band'])} | {_pct(r['err_pitch'])} | {_pct(r['err_root'])} "
-            f"| {_pct(r['error_vs_vdi'])} |")
-    for r in failed:
-        lines.append(f"| {r['name']} | {r['lever']} | failed: {' '.join(r['failed'])} "
-                     "| | | | | | | | | | | |")
+    first = results.get("first_timings", {})
+    if first:
+        lines += ["", "Run twice (the table shows the second run; results identical): " + ", ".join(
+            f"{k} {v:.0f} s" for k, v in first.items()) + " the first time. This shared "
+            "machine's wall times vary by 10-30 % from run to run."]
     auto = [r for r in rows if r["dN"].startswith("auto")]
     for r in auto:
         lines += ["", f"{r['name']}: increments " + ", ".join(
             f"{d:,}" for d in r["cycle_increments"]) + "."]
+    if rows1:
+        lines += ["", "## Round 1: the levers around the seed's 0.05 mm mesh (earlier code)", "",
+                  round1.get("note", ""), "", *_table(rows1, [], star="")]
+        for r in rows1:
+            if r["dN"].startswith("auto"):
+                lines += ["", f"{r['name']}: increments " + ", ".join(
+                    f"{d:,}" for d in r["cycle_increments"]) + "."]
     paper = _paper_like(results["points"])
     if paper:
         lines += ["", "## Paper-like model against the default, one pass (Model 1)", "",
                   paper["text"]]
-    solvers = results.get("linear_solvers")
+    solvers = results.get("linear_solvers") or round1.get("linear_solvers")
     if solvers:
         lines += ["", "## Linear solvers (one position at the pitch point)", "",
                   "| *STATIC, SOLVER= | wall / s | iterations | p_max / MPa | result |",
@@ -367,13 +406,18 @@ def _paper_like(points: dict) -> dict | None:
     return {"text": text, "model2_wall_s": model2}
 
 
-def _plot(rows: list[dict], paper: dict | None, path: Path) -> None:
+def _plot(rows: list[dict], rows1: list[dict], paper: dict | None, path: Path) -> None:
     import matplotlib
 
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
     fig, ax = plt.subplots(figsize=(9, 5.5))
+    for r in rows1:  # round 1: earlier code and default, for the trend only
+        x, y = r["wall_s"], r["err_relative_l2_band"] * 100
+        ax.plot(x, y, "s", ms=4, color="tab:gray", alpha=0.6)
+        ax.annotate("r1 " + r["name"], (x, y), textcoords="offset points", xytext=(4, -8),
+                    fontsize=6, color="tab:gray")
     for r in rows:
         x, y = r["wall_s"], r["err_relative_l2_band"] * 100
         is_default = r["name"] == "default"
@@ -390,7 +434,8 @@ def _plot(rows: list[dict], paper: dict | None, path: Path) -> None:
     ax.set_yscale("log")
     ax.set_xlabel("wall time for N = 1e6 cycles / s (2 cores)")
     ax.set_ylabel("relative L2 error vs converged reference (band) / %")
-    ax.set_title("seed case: time against error, one lever at a time from the default (*)")
+    ax.set_title("seed case: time against error, one lever at a time from the default (*);\n"
+                 "grey: round 1 (earlier code, 0.05 mm default)", fontsize=10)
     ax.legend(fontsize=8)
     fig.tight_layout()
     fig.savefig(path, dpi=130)

@@ -52,7 +52,10 @@ BUILTIN_MATERIALS: Mapping[str, Material] = {
 class MeshSettings:
     """How the pair is meshed: fine only on the active flanks, coarse elsewhere."""
 
-    contact_size_mm: float = 0.05  # case default: 0.02 m
+    # case default 0.018 m (0.045 mm at the seed's m = 2.5 mm): the coarsest contact mesh
+    # measured within 2 % of the converged reference (benchmarks/RESULTS.md; the seed's
+    # 0.05 mm is 2.2 % off, 0.045 mm 1.05 %)
+    contact_size_mm: float = 0.045
     global_size_mm: float = 1.0  # case default: 0.4 m
     order: int = 1  # 1: linear (fastest at equal error, see benchmarks), 2: quadratic
     element: str = "quad"  # "quad" (recombined, a few triangles remain) or "tri"
@@ -222,7 +225,7 @@ SCHEMA: dict[str, dict[str, tuple[Checker, Any]]] = {
         "root_radius_coefficient": (_number(0.0, 0.6), 0.38),
     },
     "mesh": {
-        "contact_size_mm": (_number(0.0, lo_open=True, unit="mm"), 0.05),
+        "contact_size_mm": (_number(0.0, lo_open=True, unit="mm"), 0.045),
         "global_size_mm": (_number(0.0, lo_open=True, unit="mm"), 1.0),
         "order": (_integer(1, 2), 1),
         "element": (_string(("quad", "tri")), "quad"),
@@ -330,9 +333,9 @@ def parse_case(data: Mapping[str, Any], where: str = "case") -> Case:
     rack = _section(where, "rack", data.get("rack", {}), SCHEMA["rack"])
     mesh_table = data.get("mesh", {})
     mesh = _section(where, "mesh", mesh_table, SCHEMA["mesh"])
-    # sizes not given scale with the module (the seed's 0.05 and 1 mm at m = 2.5 mm)
+    # sizes not given scale with the module (0.045 and 1 mm at the seed's m = 2.5 mm)
     if isinstance(mesh_table, dict):
-        for key, per_module in (("contact_size_mm", 0.02), ("global_size_mm", 0.4)):
+        for key, per_module in (("contact_size_mm", 0.018), ("global_size_mm", 0.4)):
             if key not in mesh_table:
                 mesh[key] = per_module * pair["module_mm"]
     if mesh["contact_size_mm"] > mesh["global_size_mm"]:

@@ -9,4 +9,4 @@ echo "== hadolint (Dockerfile)"
 .venv/bin/hadolint Dockerfile
 echo "== pytest"
 # run the installed package: pytest from the venv, tests folder not a package
-.venv/bin/pytest -ra "$@"
+.venv/bin/pytest -ra --durations=15 "$@"

@@ -19,8 +19,19 @@ class HardCase:
     cycle_divisor: int  # dN = N / cycle_divisor
 
 
+# The hard cases keep the contact mesh benchmarks/hard_cases.md was measured with: 0.02
+# module (the seed's 0.05 mm), coarser than today's default (0.018 module). They test the
+# loop's stability under stress, which the 10 % finer default would not make harder.
+MEASURED_CONTACT_PER_MODULE = 0.02
+
+
+def _as_measured(case: Case) -> Case:
+    size = MEASURED_CONTACT_PER_MODULE * case.pair.module_mm
+    return replace(case, mesh=replace(case.mesh, contact_size_mm=size))
+
+
 def _seed(cycles: int = 300_000, **wear) -> Case:
-    case = load_case(CASES / "seed_pom_steel.toml")
+    case = _as_measured(load_case(CASES / "seed_pom_steel.toml"))
     w = replace(case.wear, band_step_fraction=1.0, **wear)
     return replace(case, cycles=cycles, wear=w)
 
@@ -37,7 +48,7 @@ def _rounded_tips(case: Case, radius_mm: float) -> Case:
 
 
 def _shipped(name: str) -> Case:
-    case = load_case(CASES / f"{name}.toml")
+    case = _as_measured(load_case(CASES / f"{name}.toml"))
     return replace(case, wear=replace(case.wear, band_step_fraction=1.0))
 
 

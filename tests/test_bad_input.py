@@ -48,7 +48,7 @@ def invoke(*args):
          ("wear_coefficient_mm3_per_Nm must be > 0",)),
         ("cycles = 1_000_000", "cycles = -5", ("load.cycles",)),
         ("torque_Nm = 16.0", 'torque_Nm = "16 Nm"', ("load.torque_Nm must be a number",)),
-        ("contact_size_mm = 0.05", "contact_size_mm = 0.0", ("mesh.contact_size_mm",)),
+        ("contact_size_mm = 0.045", "contact_size_mm = 0.0", ("mesh.contact_size_mm",)),
     ],
 )
 def test_bad_case_through_run(tmp_path, old, new, needles):

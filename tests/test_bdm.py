@@ -30,11 +30,13 @@ _MESHES: dict[tuple[int, str], GearMesh] = {}
 
 
 def _pinion(order: int, element: str = "quad") -> GearMesh:
-    """1-tooth seed pinion at the default 0.05 mm contact size (meshed once per run)."""
+    """1-tooth seed pinion at the seed's 0.05 mm contact size (meshed once per run; the
+    distortion tests below are sized for its node spacing)."""
     key = (order, element)
     if key not in _MESHES:
         case = load_case(CASES / "seed_pom_steel.toml")
-        ms = MeshSettings(pinion_teeth=1, gear_teeth=1, order=order, element=element)
+        ms = MeshSettings(contact_size_mm=0.05, pinion_teeth=1, gear_teeth=1, order=order,
+                          element=element)
         _MESHES[key] = mesh_pair(case, settings=ms).pinion
     return _MESHES[key]
 

@@ -25,7 +25,7 @@ def test_seed_case_matches_table_1(seed_case):
     assert c.pinion_material.poisson_ratio == 0.386
     assert c.pinion_material.wear_coefficient_mm3_per_Nmm == pytest.approx(3.4e-9)
     assert c.gear_material.youngs_modulus_MPa == 210000.0
-    assert c.mesh.contact_size_mm == 0.05 and c.mesh.global_size_mm == 1.0
+    assert c.mesh.contact_size_mm == 0.045 and c.mesh.global_size_mm == 1.0
     assert c.pair.rack.dedendum == 1.25 and c.pair.rack.root_radius == 0.38
 
 

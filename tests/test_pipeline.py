@@ -44,7 +44,7 @@ def seed_model1(seed, ccx, tmp_path_factory):
 
 
 def test_seed_model1_against_vdi(seed_model1):
-    """POM pinion: FE Model 1 within 25 % of VDI 2736 in the band (measured 6.6 %: the
+    """POM pinion: FE Model 1 within 25 % of VDI 2736 in the band (measured 7.0 %: the
     FE wear is a few per cent higher on the recess side, where the loaded POM tooth lags
     by 1-2 mrad and the contact sits further up the flank)."""
     summary, out = seed_model1
@@ -80,7 +80,7 @@ def test_run_outputs(seed_model1):
 
 def test_stiff_limit_matches_vdi(seed, ccx, tmp_path):
     """A pinion as stiff as the steel gear: no tooth deflection to speak of, so FE Model 1
-    must reproduce VDI 2736's kinematic wear within 5 % in the band."""
+    must reproduce VDI 2736's kinematic wear within 5 % in the band (measured 2.7 %)."""
     steel_pinion = Material("POM_stiff", 210000.0, 0.28, 3.4e-6)
     case = replace(seed, pinion_material=steel_pinion,
                    wear=replace(seed.wear, rigid_master="yes"))

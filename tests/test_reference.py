@@ -79,11 +79,14 @@ def test_default_model2_against_the_reference(seed, reference, tmp_path):
                           ref["wear_mm"].to_numpy(), ref["in_band"].to_numpy())
     assert errs["relative_l2_band"] < L2_LIMIT
     assert errs["root"] < ROOT_LIMIT
-    assert errs["pitch"] < 0.01  # measured 0.12 % of the band's largest wear
+    assert errs["max_band"] < MAX_LIMIT
+    assert errs["pitch"] < 0.01  # measured 0.35 % of the band's largest wear
 
 
-# measured (benchmarks/RESULTS.md, row "default"): 2.16 % in the band, 4.52 % at the root;
-# most of it is the cycle increment's (forward Euler with 10 updates), see the dN rows
-L2_LIMIT = 0.025
-ROOT_LIMIT = 0.055
+# The issue-4 target is 2 % in the band; measured for the default (benchmarks/RESULTS.md,
+# row "default", contact mesh 0.045 mm): 1.05 % in the band, 2.88 % largest deviation,
+# 3.06 % at the root. The seed's 0.05 mm mesh gives 2.16 % and fails the first limit.
+L2_LIMIT = 0.02
+MAX_LIMIT = 0.04
+ROOT_LIMIT = 0.04
 
