@@ -52,7 +52,6 @@ POINTS = [
     Point("bdm_scipy", "BDM solved with scipy.sparse", wear={"bdm_solver": "scipy"}),
     Point("auto_2pct", "dN auto, tolerance 2 %", dn="auto:0.02"),
     Point("auto_5pct", "dN auto, tolerance 5 %", dn="auto:0.05"),
-    Point("auto_5.5pct", "dN auto, tolerance 5.5 %", dn="auto:0.055"),
     Point("auto_6pct", "dN auto, tolerance 6 %", dn="auto:0.06"),
     Point("auto_7pct", "dN auto, tolerance 7 %", dn="auto:0.07"),
     Point("auto_10pct", "dN auto, tolerance 10 %", dn="auto:0.1"),
@@ -90,7 +89,7 @@ BY_NAME = {p.name: p for p in POINTS}
 # the order the sweep runs them: the most telling first
 SWEEP_ORDER = ["default", "mesh_0.04", "mesh_0.05", "mesh_0.035",
                "model1_default", "dN_N5", "dN_N8", "auto_10pct", "auto_7pct", "auto_6pct",
-               "auto_5.5pct", "auto_5pct", "auto_2pct",
+               "auto_5pct", "auto_2pct",
                "model1_paper_like", "model1_teeth_3", "dN_N20", "dN_N40",
                "bdm_scipy", "mesh_0.1", "band_1.0", "band_0.5", "friction_0.25", "order_2",
                "elastic_master", "teeth_3", "smooth_0", "smooth_3", "jobs_1",

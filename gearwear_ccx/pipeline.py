@@ -93,10 +93,17 @@ class AdaptiveIncrement:
         wish = min(max(wish, 0.25 * previous), self.max_growth * previous)
         return self.clip(wish, done, total)
 
+    last_stretch: float = 1.25  # the last step may be this much longer than wished
+
     def clip(self, increment: float, done: int, total: int) -> int:
-        """Bound an increment and split what is left evenly so the last step is not tiny."""
+        """Bound an increment and split what is left evenly so the last step is not tiny;
+        what is left within ``last_stretch`` of the increment is one step, not two short
+        ones (measured on the seed: at tolerance 5 % the even split alone ended with two
+        92k steps after a 185k one, an extra pass where the rate changes least)."""
         increment = max(increment, self.min_fraction * total, 1.0)
         left = total - done
+        if left <= self.last_stretch * increment:
+            return left
         steps = max(1, math.ceil(left / increment - 1e-9))
         return max(1, round(left / steps))
 

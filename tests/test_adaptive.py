@@ -32,6 +32,9 @@ def test_last_steps_split_what_is_left_evenly():
     # 300k left with a wish of 200k: two steps of 150k, not 200k + 100k
     assert rule.clip(200_000, 700_000, N) == 150_000
     assert rule.clip(400_000, 700_000, N) == 300_000  # the last step ends exactly at N
+    # 240k left with a wish of 200k: one step 20 % over the wish, not two of 120k
+    assert rule.clip(200_000, 760_000, N) == 240_000
+    assert rule.clip(200_000, 740_000, N) == 130_000  # 30 % over: split after all
     done, steps = 0, 0
     while done < N:
         done += rule.clip(70_001, done, N)
