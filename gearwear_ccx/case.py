@@ -52,11 +52,11 @@ BUILTIN_MATERIALS: Mapping[str, Material] = {
 class MeshSettings:
     """How the pair is meshed: fine only on the active flanks, coarse elsewhere."""
 
-    # case default 0.018 m (0.045 mm at the seed's m = 2.5 mm): the coarsest contact mesh
+    # case default 0.018 module (0.045 mm at the seed's m = 2.5 mm): the coarsest contact mesh
     # measured within 2 % of the converged reference (benchmarks/RESULTS.md; the seed's
     # 0.05 mm is 2.2 % off, 0.045 mm 1.05 %)
     contact_size_mm: float = 0.045
-    global_size_mm: float = 1.0  # case default: 0.4 m
+    global_size_mm: float = 1.0  # case default: 0.4 module
     order: int = 1  # 1: linear (fastest at equal error, see benchmarks), 2: quadratic
     element: str = "quad"  # "quad" (recombined, a few triangles remain) or "tri"
     pinion_teeth: int = 1  # one tooth pair carries the load (seed's Model 1 set-up)

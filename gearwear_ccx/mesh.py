@@ -379,8 +379,8 @@ def contact_layer(gm: GearMesh, surface: str = "CONTACT") -> GearMesh:
     """The gear reduced to the elements that carry ``surface``: all a rigid master needs.
 
     With every node held, the master's elements only give ccx its contact faces, but ccx
-    still assembles each of them in every Newton iteration (a third of a position's time
-    on the seed mesh). Nodes and node sets are kept as they are, so ids stay contiguous
+    still assembles each of them in every Newton iteration (a quarter of a position's
+    time on the seed mesh). Nodes and node sets are kept as they are, so ids stay contiguous
     and every set the decks name still exists; the unattached nodes are held and carry
     no unknowns. Surfaces are cut to the kept elements.
     """

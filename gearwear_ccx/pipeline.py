@@ -80,6 +80,7 @@ class AdaptiveIncrement:
     min_fraction: float = 1.0 / 100.0  # never below this fraction of N
     max_growth: float = 2.0  # an increment at most this times the previous one
     safety: float = 0.9
+    last_stretch: float = 1.25  # the last step may be this much longer than wished
 
     def next_increment(self, previous: int, change_since_first: float, done: int,
                        total: int) -> int:
@@ -92,8 +93,6 @@ class AdaptiveIncrement:
             wish = self.max_growth * previous
         wish = min(max(wish, 0.25 * previous), self.max_growth * previous)
         return self.clip(wish, done, total)
-
-    last_stretch: float = 1.25  # the last step may be this much longer than wished
 
     def clip(self, increment: float, done: int, total: int) -> int:
         """Bound an increment and split what is left evenly so the last step is not tiny;
