@@ -63,6 +63,7 @@ POINTS = [
     Point("mesh_0.04", "contact mesh 0.04 mm", mesh={"contact_size_mm": 0.04}),
     Point("mesh_0.05", "contact mesh 0.05 mm (the seed's)", mesh={"contact_size_mm": SEED_MESH}),
     Point("band_1.0", "positions 1.0 half-width apart", wear={"band_step_fraction": 1.0}),
+    Point("band_1.25", "positions 1.25 half-widths apart", wear={"band_step_fraction": 1.25}),
     Point("band_0.5", "positions 0.5 half-width apart", wear={"band_step_fraction": 0.5}),
     Point("order_2", "quadratic elements", mesh={"order": 2}),
     Point("friction_0.25", "friction mu = 0.25 (the seed's) in the normal load",
@@ -91,7 +92,8 @@ SWEEP_ORDER = ["default", "mesh_0.04", "mesh_0.05", "mesh_0.035",
                "model1_default", "dN_N5", "dN_N8", "auto_10pct", "auto_7pct", "auto_6pct",
                "auto_5pct", "auto_2pct",
                "model1_paper_like", "model1_teeth_3", "dN_N20", "dN_N40",
-               "bdm_scipy", "mesh_0.1", "band_1.0", "band_0.5", "friction_0.25", "order_2",
+               "bdm_scipy", "mesh_0.1", "band_1.0", "band_1.25", "band_0.5", "friction_0.25",
+               "order_2",
                "elastic_master", "teeth_3", "smooth_0", "smooth_3", "jobs_1",
                "jobs_1_threads_2"]
 assert sorted(SWEEP_ORDER) == sorted(BY_NAME)
