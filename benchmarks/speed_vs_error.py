@@ -260,6 +260,22 @@ def _lever(row: dict) -> str:
     return point.lever if point else row["lever"]
 
 
+def _table_rows(points: dict, reference: pd.DataFrame) -> list[dict]:
+    """The full runs among ``points`` (not failed, not Model 1) with their errors."""
+    return [r | errors_against(r["profile"], reference) for r in points.values()
+            if "failed" not in r and r["dN"] != "N/1"]
+
+
+def _increment_lines(rows: list[dict]) -> list[str]:
+    """The cycle increments each adaptive run chose, a paragraph per run."""
+    lines = []
+    for r in rows:
+        if r["dN"].startswith("auto"):
+            lines += ["", f"{r['name']}: increments " + ", ".join(
+                f"{d:,}" for d in r["cycle_increments"]) + "."]
+    return lines
+
+
 def _table(rows: list[dict], failed: list[dict], star: str = " (default)") -> list[str]:
     lines = ["| point | lever | wall / s | ccx / s | ccx runs | updates | iterations "
              "| peak ccx / MB | unknowns | L2 | max | C | root | vs VDI |",
@@ -283,13 +299,10 @@ def render() -> None:
     results = _load_results()
     ref = json.loads(REFERENCE_JSON.read_text())
     reference = load_reference()
-    rows = [r | errors_against(r["profile"], reference) | {"lever": _lever(r)}
-            for r in results["points"].values() if "failed" not in r and r["dN"] != "N/1"]
+    rows = [r | {"lever": _lever(r)} for r in _table_rows(results["points"], reference)]
     failed = [r for r in results["points"].values() if "failed" in r]
     round1 = results.get("round1", {})
-    rows1 = [r | errors_against(r["profile"], reference)
-             for r in round1.get("points", {}).values()
-             if "failed" not in r and r["dN"] != "N/1"]
+    rows1 = _table_rows(round1.get("points", {}), reference)
     png = HERE / "speed_vs_error.png"
     _plot(rows, rows1, _paper_like(results["points"]), png)
     md = HERE / "RESULTS.md"
@@ -326,17 +339,11 @@ def render() -> None:
         lines += ["", "Run twice (the table shows the second run; results identical): " + ", ".join(
             f"{k} {v:.0f} s" for k, v in first.items()) + " the first time. This shared "
             "machine's wall times vary by 10-30 % from run to run."]
-    auto = [r for r in rows if r["dN"].startswith("auto")]
-    for r in auto:
-        lines += ["", f"{r['name']}: increments " + ", ".join(
-            f"{d:,}" for d in r["cycle_increments"]) + "."]
+    lines += _increment_lines(rows)
     if rows1:
         lines += ["", "## Round 1: the levers around the seed's 0.05 mm mesh (earlier code)", "",
-                  round1.get("note", ""), "", *_table(rows1, [], star="")]
-        for r in rows1:
-            if r["dN"].startswith("auto"):
-                lines += ["", f"{r['name']}: increments " + ", ".join(
-                    f"{d:,}" for d in r["cycle_increments"]) + "."]
+                  round1.get("note", ""), "", *_table(rows1, [], star=""),
+                  *_increment_lines(rows1)]
     paper = _paper_like(results["points"])
     if paper:
         lines += ["", "## Paper-like model against the default, one pass (Model 1)", "",
