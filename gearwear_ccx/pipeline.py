@@ -605,12 +605,20 @@ def _on_involute(geo: PairGeometry, radius_mm: np.ndarray) -> np.ndarray:
             & (radius_mm >= geo.pinion.form_radius_mm - 1e-6))
 
 
-def _band_l2_weights(geo: PairGeometry, scene: _Scene) -> tuple[np.ndarray, np.ndarray]:
-    """g and the VDI band mask of the reference chain's nodes (original mesh)."""
-    xy = _chain_xy(scene.pinion0, scene.slave_chains[scene.reference_chain])
+def _original_flank(scene: _Scene, geo: PairGeometry, chain: SurfaceChain
+                    ) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+    """Where a slave chain's nodes sit on the unworn flank: coordinates, g, radius and
+    whether they are on the involute (the frame every wear profile is reported in)."""
+    xy = _chain_xy(scene.pinion0, chain)
     g = flank_g(geo, xy, scene.pinion0.center)
     r = np.hypot(*(xy - np.asarray(scene.pinion0.center)).T)
-    return g, _on_involute(geo, r) & vdi_band_mask(geo, g)
+    return xy, g, r, _on_involute(geo, r)
+
+
+def _band_l2_weights(geo: PairGeometry, scene: _Scene) -> tuple[np.ndarray, np.ndarray]:
+    """g and the VDI band mask of the reference chain's nodes (original mesh)."""
+    _, g, _, on_involute = _original_flank(scene, geo, scene.slave_chains[scene.reference_chain])
+    return g, on_involute & vdi_band_mask(geo, g)
 
 
 @dataclass
@@ -907,10 +915,7 @@ def wear_profile(scene: _Scene, geo: PairGeometry, chains: list[SurfaceChain],
     """Final wear per slave node with the VDI 2736 wear at the same point."""
     frames = []
     for tooth, (chain, sm, rw) in enumerate(zip(chains, smoothed, raw, strict=True)):
-        xy = _chain_xy(scene.pinion0, chain)
-        g = flank_g(geo, xy, scene.pinion0.center)
-        r = np.hypot(*(xy - np.asarray(scene.pinion0.center)).T)
-        on_involute = _on_involute(geo, r)
+        xy, g, r, on_involute = _original_flank(scene, geo, chain)
         vdi_w = vdi.wear_at_g(g) * fraction_of_cycles
         vdi_w = np.where(on_involute, vdi_w, np.nan)
         frames.append(pd.DataFrame({
