@@ -48,15 +48,18 @@ BUILTIN_MATERIALS: Mapping[str, Material] = {
 }
 
 
+# Mesh sizes of a case that does not give them, per mm of module. Contact 0.018: the
+# coarsest measured within 2 % of the converged reference (benchmarks/RESULTS.md; at the
+# seed's m = 2.5 mm that is 0.045 mm, 1.05 % off, where the seed's 0.05 mm is 2.2 % off).
+MESH_SIZES_PER_MODULE = (("contact_size_mm", 0.018), ("global_size_mm", 0.4))
+
+
 @dataclass(frozen=True)
 class MeshSettings:
     """How the pair is meshed: fine only on the active flanks, coarse elsewhere."""
 
-    # case default 0.018 module (0.045 mm at the seed's m = 2.5 mm): the coarsest contact mesh
-    # measured within 2 % of the converged reference (benchmarks/RESULTS.md; the seed's
-    # 0.05 mm is 2.2 % off, 0.045 mm 1.05 %)
-    contact_size_mm: float = 0.045
-    global_size_mm: float = 1.0  # case default: 0.4 module
+    contact_size_mm: float = 0.045  # the seed's module times MESH_SIZES_PER_MODULE
+    global_size_mm: float = 1.0
     order: int = 1  # 1: linear (fastest at equal error, see benchmarks), 2: quadratic
     element: str = "quad"  # "quad" (recombined, a few triangles remain) or "tri"
     pinion_teeth: int = 1  # one tooth pair carries the load (seed's Model 1 set-up)
@@ -335,7 +338,7 @@ def parse_case(data: Mapping[str, Any], where: str = "case") -> Case:
     mesh = _section(where, "mesh", mesh_table, SCHEMA["mesh"])
     # sizes not given scale with the module (0.045 and 1 mm at the seed's m = 2.5 mm)
     if isinstance(mesh_table, dict):
-        for key, per_module in (("contact_size_mm", 0.018), ("global_size_mm", 0.4)):
+        for key, per_module in MESH_SIZES_PER_MODULE:
             if key not in mesh_table:
                 mesh[key] = per_module * pair["module_mm"]
     if mesh["contact_size_mm"] > mesh["global_size_mm"]:
