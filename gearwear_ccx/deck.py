@@ -220,6 +220,7 @@ class PositionDeck:
     increment: float = 1.0
     max_increments: int = 100
     slab_thickness_mm: float = 0.0  # > 0: one-layer 3D slab, z held (the seed's model)
+    contact_change_fraction: float = 0.05  # [wear] contact_change_fraction (ccx's delcon)
 
 
 def render_position_deck(spec: PositionDeck) -> str:
@@ -243,6 +244,7 @@ def render_position_deck(spec: PositionDeck) -> str:
         contact_stiffness_N_per_mm3=spec.contact_stiffness_N_per_mm3,
         increment=spec.increment, max_increments=spec.max_increments,
         slab_thickness_mm=spec.slab_thickness_mm,
+        contact_change_fraction=spec.contact_change_fraction,
     )
 
 

@@ -1,0 +1,220 @@
+"""Speed, round 3: the seed's default Model 2 (and Model 1) of an earlier commit and of
+this checkout, back to back in one run, with the levers tried on top, each against the
+stored converged reference (benchmarks/data/seed_reference.csv).
+
+    .venv/bin/python benchmarks/speed_round3.py [--old COMMIT] [--only NAME ...] [--render]
+
+The earlier commit is checked out with `git worktree add` into a temporary folder and
+run from there (PYTHONPATH), this checkout likewise: both sides run the same way, one
+after the other, in their own processes (`python -m gearwear_ccx.cli run`, --jobs 2).
+Results go to benchmarks/speed_round3.json (the whole set is re-measured on each run, so
+that every ratio is of two back-to-back runs) and the round-3 section of
+benchmarks/RESULTS.md.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import os
+import platform
+import shutil
+import subprocess
+import sys
+import tempfile
+import time
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import numpy as np
+import pandas as pd
+
+HERE = Path(__file__).resolve().parent
+REPO = HERE.parent
+RESULTS_JSON = HERE / "speed_round3.json"
+RESULTS_MD = HERE / "RESULTS.md"
+REFERENCE_CSV = HERE / "data" / "seed_reference.csv"
+OLD_COMMIT = "308c888"  # the last commit before round 3
+ROUND3_MARKER = "## Round 3"
+
+
+@dataclass(frozen=True)
+class Item:
+    name: str
+    lever: str
+    tree: str  # "old" or "new"
+    dn: str = "N/10"
+    wear: dict = field(default_factory=dict)  # [wear] overrides appended to the case
+    mesh: dict = field(default_factory=dict)
+
+
+ITEMS = [
+    Item("old_model2", "old default (before round 3)", "old"),
+    Item("new_model2", "new default: previous pass's angle as the start, contact "
+         "change fraction 0.05", "new"),
+    Item("new_delcon_ccx", "new start angle only (ccx's contact change fraction 0.001)",
+         "new", wear={"contact_change_fraction": 0.001}),
+    Item("new_delcon_0.2", "new, contact change fraction 0.2", "new",
+         wear={"contact_change_fraction": 0.2}),
+    Item("new_band_1.0", "new, positions 1.0 half-width apart", "new",
+         wear={"band_step_fraction": 1.0}),
+    Item("new_fine_0.2", "new, fine layer 0.2 mm deep, grading 1.0 (a smaller system)",
+         "new", mesh={"fine_depth_mm": 0.2, "grading": 1.0}),
+    Item("old_model1", "old default, Model 1", "old", dn="N"),
+    Item("new_model1", "new default, Model 1", "new", dn="N"),
+]
+BY_NAME = {i.name: i for i in ITEMS}
+
+
+def _toml_value(v) -> str:
+    return f'"{v}"' if isinstance(v, str) else repr(v)
+
+
+def case_file(item: Item, folder: Path) -> Path:
+    """The seed case with the item's overrides (the [mesh] keys replaced in place, a
+    [wear] table appended: the seed case has none)."""
+    text = (REPO / "cases" / "seed_pom_steel.toml").read_text()
+    lines = text.splitlines()
+    for key, value in item.mesh.items():
+        at = lines.index("[mesh]")
+        lines.insert(at + 1, f"{key} = {_toml_value(value)}")
+    if item.wear:
+        lines += ["", "[wear]"] + [f"{k} = {_toml_value(v)}" for k, v in item.wear.items()]
+    path = folder / f"{item.name}.toml"
+    path.write_text("\n".join(lines) + "\n")
+    return path
+
+
+def errors(wear_csv: Path) -> dict[str, float]:
+    from gearwear_ccx.case import load_case
+    from gearwear_ccx.geometry import pair_geometry
+    from gearwear_ccx.profiles import profile_errors
+
+    ref = pd.read_csv(REFERENCE_CSV)
+    ref = ref[np.isfinite(ref["vdi_wear_mm"])]
+    p = pd.read_csv(wear_csv)
+    p = p[(p["chain"] == 0) & np.isfinite(p["vdi_wear_mm"])]
+    geo = pair_geometry(load_case(REPO / "cases" / "seed_pom_steel.toml").pair)
+    return profile_errors(geo, p["g_mm"].to_numpy(), p["wear_mm"].to_numpy(),
+                          ref["g_mm"].to_numpy(), ref["wear_mm"].to_numpy(),
+                          ref["in_band"].to_numpy())
+
+
+def run_item(item: Item, trees: dict[str, Path], out: Path) -> dict:
+    folder = out / item.name
+    shutil.rmtree(folder, ignore_errors=True)
+    folder.mkdir(parents=True)
+    case = case_file(item, folder)
+    env = {**os.environ, "PYTHONPATH": str(trees[item.tree])}
+    cmd = [sys.executable, "-m", "gearwear_ccx.cli", "run", str(case), "--out",
+           str(folder / "run"), "--dN", item.dn, "--jobs", "2", "--quiet"]
+    t0 = time.perf_counter()
+    proc = subprocess.run(cmd, env=env, capture_output=True, text=True)
+    wall = time.perf_counter() - t0
+    if proc.returncode != 0:
+        return {"name": item.name, "lever": item.lever, "failed": proc.stderr[-500:]}
+    run = next(p for p in (folder / "run").iterdir() if p.is_dir())
+    hist = pd.read_csv(run / "history.csv")
+    errs = errors(run / "wear.csv")
+    return {"name": item.name, "lever": item.lever, "tree": item.tree, "dN": item.dn,
+            "wall_s": wall, "ccx_s": float(hist["ccx_wall_s"].sum()),
+            "ccx_runs": int(hist["ccx_runs"].sum()),
+            "iterations": int(hist["iterations"].sum()), "updates": len(hist),
+            "error_vs_vdi": float(hist["error_vs_vdi"].iloc[-1]),
+            **{f"err_{k}": v for k, v in errs.items()}}
+
+
+def measure(names: list[str], old_commit: str, out: Path) -> dict:
+    trees = {"new": REPO}
+    with tempfile.TemporaryDirectory(prefix="gearwear-old-") as tmp:
+        old = Path(tmp) / "tree"
+        subprocess.run(["git", "-C", str(REPO), "worktree", "add", "--detach", str(old),
+                        old_commit], check=True, capture_output=True)
+        trees["old"] = old
+        try:
+            rows = {}
+            for name in names:
+                print(f"{name}: running", flush=True)
+                rows[name] = run_item(BY_NAME[name], trees, out)
+                r = rows[name]
+                print(f"{name}: " + (f"{r['wall_s']:.0f} s, {r['iterations']} iterations, "
+                                     f"{100 * r['err_relative_l2_band']:.2f} % L2"
+                                     if "failed" not in r else "FAILED " + r["failed"]),
+                      flush=True)
+        finally:
+            subprocess.run(["git", "-C", str(REPO), "worktree", "remove", "--force",
+                            str(old)], capture_output=True)
+    commit = subprocess.run(["git", "-C", str(REPO), "rev-parse", "--short", "HEAD"],
+                            capture_output=True, text=True).stdout.strip()
+    return {"old_commit": old_commit, "new_commit": commit, "rows": rows,
+            "machine": f"{platform.machine()}, {os.cpu_count()} cores, {platform.system()}",
+            "date": time.strftime("%Y-%m-%d")}
+
+
+def _pct(v) -> str:
+    return f"{100 * v:.2f}"
+
+
+def render(results: dict) -> str:
+    rows = results["rows"]
+    lines = [ROUND3_MARKER + ": start angles and contact convergence (measured back to back)",
+             "",
+             f"Produced by `.venv/bin/python benchmarks/speed_round3.py` on {results['machine']}"
+             f", {results['date']}: old = commit {results['old_commit']}, new = this checkout "
+             f"(commit {results['new_commit']} plus its working tree), every row run one after "
+             "the other in one session, --jobs 2. Errors against the stored reference as in "
+             "round 2.",
+             "",
+             "| item | lever | wall / s | ccx / s | ccx runs | iterations | L2 | max | pitch "
+             "| root | vs VDI |",
+             "|---|---|---|---|---|---|---|---|---|---|---|"]
+    for r in rows.values():
+        if "failed" in r:
+            lines.append(f"| {r['name']} | {r['lever']} | failed | | | | | | | | |")
+            continue
+        lines.append(f"| {r['name']} | {r['lever']} | {r['wall_s']:.0f} | {r['ccx_s']:.0f} | "
+                     f"{r['ccx_runs']} | {r['iterations']} | {_pct(r['err_relative_l2_band'])} "
+                     f"| {_pct(r['err_max_band'])} | {_pct(r['err_pitch'])} | "
+                     f"{_pct(r['err_root'])} | {_pct(r['error_vs_vdi'])} |")
+    for new, old in (("new_model2", "old_model2"), ("new_model1", "old_model1")):
+        if new in rows and old in rows and "failed" not in rows[new] | rows[old]:
+            lines += ["", f"{new} / {old}: wall {rows[new]['wall_s'] / rows[old]['wall_s']:.2f}"
+                      f", Newton iterations "
+                      f"{rows[new]['iterations'] / rows[old]['iterations']:.2f}."]
+    return "\n".join(lines) + "\n"
+
+
+def write_markdown(results: dict) -> None:
+    """Put the round-3 table above round 2 in RESULTS.md (round 2 stays as measured)."""
+    text = RESULTS_MD.read_text()
+    table = render(results)
+    if ROUND3_MARKER in text:
+        head, rest = text.split(ROUND3_MARKER, 1)
+        tail = rest[rest.index("## Round 2"):]
+        text = head + table + "\n" + tail
+    else:
+        head, tail = text.split("## Round 2", 1)
+        text = head + table + "\n## Round 2" + tail
+    RESULTS_MD.write_text(text)
+
+
+def main() -> None:
+    sys.path.insert(0, str(REPO))  # this checkout's gearwear_ccx for the error measures
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--old", default=OLD_COMMIT, help="the commit to compare with")
+    ap.add_argument("--only", nargs="*", choices=list(BY_NAME), help="items to run")
+    ap.add_argument("--out", type=Path, default=None, help="work folder (default: temporary)")
+    ap.add_argument("--render", action="store_true", help="only rewrite RESULTS.md")
+    args = ap.parse_args()
+    if args.render:
+        write_markdown(json.loads(RESULTS_JSON.read_text()))
+        return
+    out = args.out or Path(tempfile.mkdtemp(prefix="gearwear-round3-"))
+    results = measure(args.only or list(BY_NAME), args.old, out)
+    RESULTS_JSON.write_text(json.dumps(results, indent=2) + "\n")
+    write_markdown(results)
+    print(render(results))
+
+
+if __name__ == "__main__":
+    main()
