@@ -8,8 +8,8 @@ The earlier commit is checked out with `git worktree add` into a temporary folde
 run from there (PYTHONPATH), this checkout likewise: both sides run the same way, one
 after the other, in their own processes (`python -m gearwear_ccx.cli run`, --jobs 2).
 Results go to benchmarks/speed_round3.json (the whole set is re-measured on each run, so
-that every ratio is of two back-to-back runs) and the round-3 section of
-benchmarks/RESULTS.md.
+that every ratio is of two back-to-back runs; --only adds rows to it, marked as a later
+run) and the round-3 section of benchmarks/RESULTS.md.
 """
 
 from __future__ import annotations
@@ -48,20 +48,25 @@ class Item:
     mesh: dict = field(default_factory=dict)
 
 
+F05 = {"contact_change_fraction": 0.05}  # the first candidate, where most levers were tried
 ITEMS = [
     Item("old_model2", "old default (before round 3)", "old"),
-    Item("new_model2", "new default: previous pass's angle as the start, contact "
-         "change fraction 0.05", "new"),
+    Item("new_model2", "new default: previous pass's angle as the start, contact change "
+         "fraction 0.02", "new"),
+    Item("new_delcon_0.05", "new, contact change fraction 0.05", "new", wear=F05),
     Item("new_delcon_ccx", "new start angle only (ccx's contact change fraction 0.001)",
          "new", wear={"contact_change_fraction": 0.001}),
     Item("new_delcon_0.2", "new, contact change fraction 0.2", "new",
          wear={"contact_change_fraction": 0.2}),
-    Item("new_band_1.0", "new, positions 1.0 half-width apart", "new",
-         wear={"band_step_fraction": 1.0}),
-    Item("new_fine_0.2", "new, fine layer 0.2 mm deep, grading 1.0 (a smaller system)",
-         "new", mesh={"fine_depth_mm": 0.2, "grading": 1.0}),
+    Item("new_band_1.0", "new (fraction 0.05), positions 1.0 half-width apart", "new",
+         wear={**F05, "band_step_fraction": 1.0}),
+    Item("new_fine_0.2", "new (fraction 0.05), fine layer 0.2 mm deep, grading 1.0 (a "
+         "smaller system)", "new", wear=F05, mesh={"fine_depth_mm": 0.2, "grading": 1.0}),
+    Item("new_band_1.0_fine_0.2", "new (fraction 0.05), positions 1.0 half-width apart and "
+         "the 0.2 mm fine layer", "new", wear={**F05, "band_step_fraction": 1.0},
+         mesh={"fine_depth_mm": 0.2, "grading": 1.0}),
     Item("old_model1", "old default, Model 1", "old", dn="N"),
-    Item("new_model1", "new default, Model 1", "new", dn="N"),
+    Item("new_model1", "new start angles, fraction 0.05, Model 1", "new", dn="N", wear=F05),
 ]
 BY_NAME = {i.name: i for i in ITEMS}
 
@@ -108,15 +113,19 @@ def run_item(item: Item, trees: dict[str, Path], out: Path) -> dict:
     env = {**os.environ, "PYTHONPATH": str(trees[item.tree])}
     cmd = [sys.executable, "-m", "gearwear_ccx.cli", "run", str(case), "--out",
            str(folder / "run"), "--dN", item.dn, "--jobs", "2", "--quiet"]
+    code = subprocess.run([sys.executable, "-c", "import gearwear_ccx; print(gearwear_ccx.__file__)"],
+                          env=env, capture_output=True, text=True, cwd=folder).stdout.strip()
     t0 = time.perf_counter()
-    proc = subprocess.run(cmd, env=env, capture_output=True, text=True)
+    # cwd: the run folder (python -m puts the working directory ahead of PYTHONPATH)
+    proc = subprocess.run(cmd, env=env, capture_output=True, text=True, cwd=folder)
     wall = time.perf_counter() - t0
     if proc.returncode != 0:
         return {"name": item.name, "lever": item.lever, "failed": proc.stderr[-500:]}
     run = next(p for p in (folder / "run").iterdir() if p.is_dir())
     hist = pd.read_csv(run / "history.csv")
     errs = errors(run / "wear.csv")
-    return {"name": item.name, "lever": item.lever, "tree": item.tree, "dN": item.dn,
+    return {"name": item.name, "lever": item.lever, "tree": item.tree, "code": code,
+            "dN": item.dn,
             "wall_s": wall, "ccx_s": float(hist["ccx_wall_s"].sum()),
             "ccx_runs": int(hist["ccx_runs"].sum()),
             "iterations": int(hist["iterations"].sum()), "updates": len(hist),
@@ -172,7 +181,8 @@ def render(results: dict) -> str:
         if "failed" in r:
             lines.append(f"| {r['name']} | {r['lever']} | failed | | | | | | | | |")
             continue
-        lines.append(f"| {r['name']} | {r['lever']} | {r['wall_s']:.0f} | {r['ccx_s']:.0f} | "
+        later = " (a later run: compare its wall time with care)" if r.get("later_run") else ""
+        lines.append(f"| {r['name']} | {r['lever']}{later} | {r['wall_s']:.0f} | {r['ccx_s']:.0f} | "
                      f"{r['ccx_runs']} | {r['iterations']} | {_pct(r['err_relative_l2_band'])} "
                      f"| {_pct(r['err_max_band'])} | {_pct(r['err_pitch'])} | "
                      f"{_pct(r['err_root'])} | {_pct(r['error_vs_vdi'])} |")
@@ -184,18 +194,23 @@ def render(results: dict) -> str:
     return "\n".join(lines) + "\n"
 
 
+ROUND3_END = "<!-- end of round 3 -->"
+NOTES_MARKER = "<!-- notes: kept when the table is rewritten -->"  # speed_vs_error.py's
+
+
 def write_markdown(results: dict) -> None:
-    """Put the round-3 table above round 2 in RESULTS.md (round 2 stays as measured)."""
+    """Put the round-3 table first in RESULTS.md's kept part (below speed_vs_error.py's
+    notes marker, so that re-rendering rounds 1-2 keeps it; they stay as measured), with
+    the hand-written round-3 notes after it left in place."""
     text = RESULTS_MD.read_text()
-    table = render(results)
-    if ROUND3_MARKER in text:
-        head, rest = text.split(ROUND3_MARKER, 1)
-        tail = rest[rest.index("## Round 2"):]
-        text = head + table + "\n" + tail
-    else:
-        head, tail = text.split("## Round 2", 1)
-        text = head + table + "\n## Round 2" + tail
-    RESULTS_MD.write_text(text)
+    head, kept = text.split(NOTES_MARKER, 1)
+    if ROUND3_MARKER in head:  # an earlier layout: the table above round 2
+        before, rest = head.split(ROUND3_MARKER, 1)
+        head = before + rest[rest.index("## Round 2"):]
+    if ROUND3_END in kept:
+        kept = kept.split(ROUND3_END, 1)[1]
+    RESULTS_MD.write_text(head + NOTES_MARKER + "\n\n" + render(results) + ROUND3_END
+                          + kept)
 
 
 def main() -> None:
@@ -211,6 +226,12 @@ def main() -> None:
         return
     out = args.out or Path(tempfile.mkdtemp(prefix="gearwear-round3-"))
     results = measure(args.only or list(BY_NAME), args.old, out)
+    if args.only and RESULTS_JSON.is_file():  # rows added to an earlier run, marked so
+        earlier = json.loads(RESULTS_JSON.read_text())
+        for row in results["rows"].values():
+            row["later_run"] = results["date"]
+        earlier["rows"].update(results["rows"])
+        results = earlier
     RESULTS_JSON.write_text(json.dumps(results, indent=2) + "\n")
     write_markdown(results)
     print(render(results))

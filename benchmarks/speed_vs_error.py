@@ -315,7 +315,9 @@ def render() -> None:
         "# Speed against error: seed case (POM/steel, Table 1), N = 1e6 cycles",
         "",
         "Produced by `.venv/bin/python benchmarks/speed_vs_error.py` (re-render only: "
-        "`--render`) on " + results.get("machine", "?") + f", ccx {ref['ccx']}.",
+        "`--render`) on " + results.get("machine", "?") + f", ccx {ref['ccx']}. Round 3 "
+        "(start angles and contact convergence, `benchmarks/speed_round3.py`) is below "
+        "the plot.",
         "",
         f"Reference (`benchmarks/seed_reference.py`, data in `benchmarks/data/`): contact "
         f"mesh {ref['mesh']['contact_size_mm']} mm, positions "
