@@ -113,8 +113,9 @@ def run_item(item: Item, trees: dict[str, Path], out: Path) -> dict:
     env = {**os.environ, "PYTHONPATH": str(trees[item.tree])}
     cmd = [sys.executable, "-m", "gearwear_ccx.cli", "run", str(case), "--out",
            str(folder / "run"), "--dN", item.dn, "--jobs", "2", "--quiet"]
-    code = subprocess.run([sys.executable, "-c", "import gearwear_ccx; print(gearwear_ccx.__file__)"],
-                          env=env, capture_output=True, text=True, cwd=folder).stdout.strip()
+    which = "import gearwear_ccx; print(gearwear_ccx.__file__)"
+    code = subprocess.run([sys.executable, "-c", which], env=env, capture_output=True,
+                          text=True, cwd=folder).stdout.strip()
     t0 = time.perf_counter()
     # cwd: the run folder (python -m puts the working directory ahead of PYTHONPATH)
     proc = subprocess.run(cmd, env=env, capture_output=True, text=True, cwd=folder)
@@ -182,7 +183,8 @@ def render(results: dict) -> str:
             lines.append(f"| {r['name']} | {r['lever']} | failed | | | | | | | | |")
             continue
         later = " (a later run: compare its wall time with care)" if r.get("later_run") else ""
-        lines.append(f"| {r['name']} | {r['lever']}{later} | {r['wall_s']:.0f} | {r['ccx_s']:.0f} | "
+        lines.append(f"| {r['name']} | {r['lever']}{later} | {r['wall_s']:.0f} | "
+                     f"{r['ccx_s']:.0f} | "
                      f"{r['ccx_runs']} | {r['iterations']} | {_pct(r['err_relative_l2_band'])} "
                      f"| {_pct(r['err_max_band'])} | {_pct(r['err_pitch'])} | "
                      f"{_pct(r['err_root'])} | {_pct(r['error_vs_vdi'])} |")
