@@ -29,7 +29,7 @@ from .deck import (
     slab_for,
     through_thickness,
 )
-from .positions import Position, elastic_angle_estimate, torque_per_width
+from .positions import Position, initial_angle_guess, torque_per_width
 from .progress import Reporter
 from .results import read_dat_nodes, read_frd
 from .scene import ContactModel, Scene, chain_xy, rotate_about
@@ -85,14 +85,13 @@ class PositionResult:
 
 # The contact step closes the gap with a prescribed angle; too small an angle leaves it
 # open and the load step singular, too large only costs iterations. On divergence the
-# position is retried with a larger angle and smaller increments: (angle factor, increment)
-# where the factor scales the elastic part of the start angle.
-RETRY_LADDER = ((1.0, 1.0), (1.5, 0.5), (2.5, 0.25))
-# The first pass starts its contact steps a little past a stiffness estimate of the
-# elastic angle; later passes start at the angle the previous pass solved (at the same g,
-# on top of the new closing angle): the load step then starts at equilibrium and takes 2
-# Newton iterations instead of 4-5 (the contact step's 8-10 do not depend on the start).
-START_ANGLE_MARGIN = 1.2
+# position is retried with a larger angle, then also smaller increments: (angle factor,
+# increment) where the factor scales the elastic part of the start angle. The second rung
+# keeps whole increments: on the seed worn to 0.22 mm (cycle 18 of its life run) position
+# 2's start was short of contact (the flanks' rigid gap under-read by the chain nodes), the
+# load step diverged, and 1.5x the angle converged with one increment but not with halves.
+RETRY_LADDER = ((1.0, 1.0), (1.5, 1.0), (1.5, 0.5), (2.5, 0.25))
+START_ANGLE_MARGIN = 1.2  # start the contact step a little past the expected elastic angle
 # a point this far behind a rigid flank is not facing it (the chords of the convex flanks
 # keep the unworn pair's gaps at or above 0; 3 teeth each gave -0.108 rad without it)
 BEHIND_TOLERANCE_MM = 1.0e-3
@@ -277,14 +276,14 @@ def solve_pass(scene: Scene, model: ContactModel, positions: list[Position], wor
 
     The contact step starts from the rigid closing angle of the worn flanks at the
     position plus the elastic angle of ``angle_hint`` (g, elastic angle) of the previous
-    cycle at the same g or, in the first cycle, a stiffness estimate with a margin. A
+    cycle at the same g or, in the first cycle, a stiffness estimate, with a margin. A
     start never depends on other positions of the same pass, so the results do not
     depend on how many run at once (chaining each batch to the one before changed the
     largest wear by up to 0.37 % between --jobs 1 and 2).
     """
     report = report or Reporter()
     report.pass_started(label, len(positions))
-    estimate = elastic_angle_estimate(scene.case, scene.geo)
+    estimate = initial_angle_guess(scene.case, scene.geo)
     flanks = Flanks.of(model)
     solved: dict[int, PositionResult] = {}
     remote = settings.executor is not None
@@ -296,12 +295,11 @@ def solve_pass(scene: Scene, model: ContactModel, positions: list[Position], wor
           else ThreadPoolExecutor(max_workers=max(1, settings.jobs))) as pool:
         futures = []
         for p in positions:
-            elastic = (float(np.interp(p.g_mm, *angle_hint)) if angle_hint
-                       else START_ANGLE_MARGIN * estimate)
+            elastic = float(np.interp(p.g_mm, *angle_hint)) if angle_hint else estimate
             futures.append(pool.submit(solve_position, scene, model, p,
                                        work / f"pos_{p.index:03d}", ccx,
                                        closing_angle(scene, flanks, p.roll_rad),
-                                       elastic, task_settings,
+                                       START_ANGLE_MARGIN * elastic, task_settings,
                                        task_report))
         try:
             for fut in as_completed(futures):

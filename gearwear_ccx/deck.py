@@ -220,7 +220,7 @@ class PositionDeck:
     increment: float = 1.0
     max_increments: int = 100
     slab_thickness_mm: float = 0.0  # > 0: one-layer 3D slab, z held (the seed's model)
-    contact_change_fraction: float = 0.02  # [wear] contact_change_fraction (ccx's delcon)
+    contact_change_fraction: float | None = None  # [wear] contact_change_fraction
 
 
 def render_position_deck(spec: PositionDeck) -> str:

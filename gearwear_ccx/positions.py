@@ -92,22 +92,14 @@ def cycle_offset(cycle: int, stagger: bool) -> float:
     return (cycle - 1) * GOLDEN_FRACTION % 1.0 if stagger else 0.0
 
 
-def elastic_angle_estimate(case: Case, geo: PairGeometry) -> float:
-    """Rough pinion rotation (rad) under the torque, only to start the first pass's
-    contact steps; the solved angles replace it after that pass.
+def initial_angle_guess(case: Case, geo: PairGeometry) -> float:
+    """Rough pinion rotation under the torque, only to start the contact step.
 
-    From a single-pair mesh stiffness of 14 N/(mm um) for steel (ISO 6336 order of
-    magnitude), scaled by the pair's mean modulus. For the seed's POM/steel pair it gives
-    1.9 mrad where the solved angles run from 0.6 mrad (root) to 2.2 mrad (tip).
+    From a mesh stiffness of 14 N/(mm um) for steel pairs (ISO 6336 order of magnitude),
+    scaled by the pair's mean modulus; the solved angles replace it after the first batch.
     """
     e1 = case.pinion_material.youngs_modulus_MPa
     e2 = case.gear_material.youngs_modulus_MPa
     c_prime = 14.0e3 * (2.0 / (1.0 / e1 + 1.0 / e2)) / 210000.0  # N/mm per mm
     f_per_b = case.torque_Nmm / geo.pinion.base_radius_mm / case.face_width_mm
-    return f_per_b / c_prime / geo.pinion.base_radius_mm
-
-
-def initial_angle_guess(case: Case, geo: PairGeometry) -> float:
-    """Start of the rotating pass's closing step: twice the estimate (kept from before
-    the position engine started nearer; that pass's results were measured with it)."""
-    return 2.0 * elastic_angle_estimate(case, geo)
+    return 2.0 * f_per_b / c_prime / geo.pinion.base_radius_mm

@@ -55,20 +55,22 @@ def _one_line(res):
 
 @pytest.mark.ccx
 def test_a_diverging_position_walks_down_the_retry_ladder(case, fake, tmp_path):
-    """Position 3 of cycle 1 diverges on its first two attempts: the third rung (larger
+    """Position 3 of cycle 1 diverges on its first three attempts: the fourth rung (larger
     start angle, increments of 0.25) solves it, the run finishes, the history counts one
-    retried position and three ccx runs for it."""
+    retried position and four ccx runs for it."""
     out = tmp_path / "ladder"
-    res = _run(case, out, fake, [{"match": "cycle_001/pos_003", "attempts": [1, 2],
+    res = _run(case, out, fake, [{"match": "cycle_001/pos_003", "attempts": [1, 2, 3],
                                      "mode": "diverge"}])
     assert res.returncode == 0, res.stderr
-    assert "position 3: diverged, retrying with increments of 0.5" in res.stdout
+    assert "position 3: diverged, retrying with increments of 1 and a larger" in res.stdout
+    assert "retrying with increments of 0.5" in res.stdout
     assert "retrying with increments of 0.25" in res.stdout
     calls = (out / "dN_100000" / "work" / "cycle_001" / "pos_003" / ".fake_ccx_calls")
-    assert calls.read_text().split() == ["1", "diverge", "2", "diverge", "3", "ok"]
+    assert calls.read_text().split() == ["1", "diverge", "2", "diverge", "3", "diverge",
+                                         "4", "ok"]
     hist = pd.read_csv(out / "dN_100000" / "history.csv")
     assert list(hist["retries"]) == [1, 0]
-    assert hist["ccx_runs"].iloc[0] == hist["ccx_runs"].iloc[1] + 2
+    assert hist["ccx_runs"].iloc[0] == hist["ccx_runs"].iloc[1] + 3
 
 
 @pytest.mark.ccx
