@@ -87,9 +87,9 @@ class PositionResult:
 # open and the load step singular, too large only costs iterations. On divergence the
 # position is retried with a larger angle, then also smaller increments: (angle factor,
 # increment) where the factor scales the elastic part of the start angle. The second rung
-# keeps whole increments: on the seed worn to 0.22 mm (cycle 18 of its life run) position
-# 2's start was short of contact (the flanks' rigid gap under-read by the chain nodes), the
-# load step diverged, and 1.5x the angle converged with one increment but not with halves.
+# keeps whole increments: in the seed's default-mesh life run (worn to 0.22 mm, with the
+# start at the bare previous angle, a speed lever since reverted) a start short of contact
+# diverged on every old rung, and 1.5x the angle converged with one increment, not halves.
 RETRY_LADDER = ((1.0, 1.0), (1.5, 1.0), (1.5, 0.5), (2.5, 0.25))
 START_ANGLE_MARGIN = 1.2  # start the contact step a little past the expected elastic angle
 # a point this far behind a rigid flank is not facing it (the chords of the convex flanks

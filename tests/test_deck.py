@@ -152,3 +152,19 @@ def test_slab_extrusion_of_a_quadratic_quad():
     assert lines[k + 1] == "1, 2, 5, 101, 102, 105, 201, 202"
     f = lines.index("*NSET, NSET=PINION_FLANKS")  # read for output: the z = 0 face only
     assert lines[f + 1] == "2, 3, 6"
+
+
+def test_position_deck_contact_change_fraction_only_when_set():
+    """[wear] contact_change_fraction writes ccx's *CONTROLS, PARAMETERS=CONTACT line with
+    its value; unset, the deck is the golden one (ccx's own default)."""
+    from dataclasses import replace
+
+    from gearwear_ccx.deck import render_position_deck
+
+    plain = render_position_deck(_position_spec(True))
+    assert "*CONTROLS" not in plain
+    lines = render_position_deck(replace(_position_spec(True),
+                                         contact_change_fraction=0.02)).splitlines()
+    at = lines.index("*CONTROLS, PARAMETERS=CONTACT")
+    assert lines[at + 1] == "0.02"
+    assert lines.index("*STEP, INC=100") > at  # model data, before the first step
