@@ -53,8 +53,9 @@ class Item:
 F05 = {"contact_change_fraction": 0.05}  # the first candidate, where most levers were tried
 ITEMS = [
     Item("old_model2", "old default (before round 3)", "old"),
-    Item("new_model2", "new default: previous pass's angle as the start, contact change "
-         "fraction 0.02", "new"),
+    # measured at 4519e55, whose default this was; a run today measures this checkout's
+    Item("new_model2", "this checkout's default (at 4519e55: previous pass's angle as the "
+         "start, contact change fraction 0.02)", "new"),
     Item("new_delcon_0.05", "new, contact change fraction 0.05", "new", wear=F05),
     Item("new_delcon_ccx", "new start angle only (ccx's contact change fraction 0.001)",
          "new", wear={"contact_change_fraction": 0.001}),
