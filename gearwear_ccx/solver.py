@@ -279,6 +279,54 @@ def _solver_env(environ: Mapping[str, str], threads: int) -> dict[str, str]:
     return env
 
 
+def _start_ccx(command: list[str], workdir: Path, env: dict[str, str], what: str
+               ) -> subprocess.Popen:
+    """ccx started in ``workdir`` with its stdout and stderr merged into one line stream."""
+    try:
+        return subprocess.Popen(command, cwd=workdir, env=env, stdin=subprocess.DEVNULL,
+                                stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True,
+                                encoding="utf-8", errors="replace", bufsize=1)
+    except OSError as exc:
+        raise SolverError(f"{what}: {exc.strerror or exc}; {INSTALL_HINT}") from None
+
+
+def _stream_output(proc: subprocess.Popen, log_path: Path,
+                   on_line: Callable[[str], None] | None, timeout_s: float | None
+                   ) -> tuple[int, list[str], bool]:
+    """Copy the running ccx's output to ``log_path`` and ``on_line`` until it exits, killing
+    it after ``timeout_s``; (exit status, output lines, whether it was killed for time).
+    The process never outlives this call, even when ``on_line`` raises."""
+    lines: list[str] = []
+    timed_out = threading.Event()
+
+    def _kill() -> None:
+        timed_out.set()
+        proc.kill()
+
+    timer = threading.Timer(timeout_s, _kill) if timeout_s is not None else None
+    try:
+        if timer is not None:
+            timer.start()
+        assert proc.stdout is not None
+        with log_path.open("w", encoding="utf-8") as log:
+            for raw in proc.stdout:
+                line = raw.rstrip("\r\n")
+                log.write(line + "\n")
+                lines.append(line)
+                if on_line is not None:
+                    on_line(line)
+        returncode = proc.wait()
+    finally:
+        if timer is not None:
+            timer.cancel()
+        if proc.poll() is None:  # the callback raised, or we are being interrupted
+            proc.kill()
+            proc.wait()
+        if proc.stdout is not None:
+            proc.stdout.close()
+    return returncode, lines, timed_out.is_set()
+
+
 def run_ccx(
     ccx: CcxInfo | str | os.PathLike[str],
     deck_path: str | os.PathLike[str],
@@ -319,56 +367,13 @@ def run_ccx(
         # results of an earlier run must not pass for results of this one
         stale.unlink(missing_ok=True)
 
-    lines: list[str] = []
-    timed_out = threading.Event()
     start = time.monotonic()
-    try:
-        proc = subprocess.Popen(
-            command,
-            cwd=workdir,
-            env=env,
-            stdin=subprocess.DEVNULL,
-            stdout=subprocess.PIPE,
-            stderr=subprocess.STDOUT,
-            text=True,
-            encoding="utf-8",
-            errors="replace",
-            bufsize=1,
-        )
-    except OSError as exc:
-        raise SolverError(
-            f"cannot start ccx at {exe} for step {step_name!r} of {deck}: "
-            f"{exc.strerror or exc}; {INSTALL_HINT}"
-        ) from None
-
-    def _kill() -> None:
-        timed_out.set()
-        proc.kill()
-
-    timer = threading.Timer(timeout_s, _kill) if timeout_s is not None else None
-    try:
-        if timer is not None:
-            timer.start()
-        assert proc.stdout is not None
-        with log_path.open("w", encoding="utf-8") as log:
-            for raw in proc.stdout:
-                line = raw.rstrip("\r\n")
-                log.write(line + "\n")
-                lines.append(line)
-                if on_line is not None:
-                    on_line(line)
-        returncode = proc.wait()
-    finally:
-        if timer is not None:
-            timer.cancel()
-        if proc.poll() is None:  # the callback raised, or we are being interrupted
-            proc.kill()
-            proc.wait()
-        if proc.stdout is not None:
-            proc.stdout.close()
+    proc = _start_ccx(command, workdir, env, f"cannot start ccx at {exe} for step "
+                      f"{step_name!r} of {deck}")
+    returncode, lines, timed_out = _stream_output(proc, log_path, on_line, timeout_s)
     wall_s = time.monotonic() - start
 
-    if timed_out.is_set():
+    if timed_out:
         # not SolverDivergence: a slow run is not proof of divergence (it may just be big)
         raise SolverTimeout(
             f"ccx did not finish step {step_name!r} of {deck} within {timeout_s:g} s and was "
