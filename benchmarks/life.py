@@ -5,7 +5,7 @@ the end of life).
 
 Each item is one `gearwear` command run in its own process, its results read from the
 run folder: `gearwear life` of the seed case and of the shifted 20x45 pair to 0.1 module
-(default dN auto), the seed worn to 0.3 module of maximum wear, and the shifted pair in
+(default dN auto), the seed's life to 0.3 module of maximum wear, and the shifted pair in
 one update (dN = N) and with its default increments (N and N/10). Results go to
 benchmarks/life.json (one record per item, kept between runs) and benchmarks/life.md;
 the seed's life.png is copied to docs/seed_life.png.
@@ -30,15 +30,6 @@ CASES = HERE.parent / "cases"
 RESULTS = HERE / "life.json"
 
 
-def _deep_seed(folder: Path) -> Path:
-    """The seed case over 8e6 cycles: its maximum wear passes 0.3 module (0.75 mm)."""
-    text = (CASES / "seed_pom_steel.toml").read_text().replace(
-        "cycles = 1_000_000", "cycles = 8_000_000")
-    path = folder / "seed_8e6.toml"
-    path.write_text(text)
-    return path
-
-
 def _coarse_seed(folder: Path) -> Path:
     """The seed case at the coarse test mesh (contact 0.08 mm, positions 1.5 half-widths
     apart, scipy BDM): the life pipeline to 0.1 module within minutes, not hours."""
@@ -60,7 +51,10 @@ ITEMS = {
     "seed-life-coarse": ("life", _coarse_seed, ["--max-cycles", "40000000", *AUTO]),
     "shifted-life": ("life", CASES / "pom_steel_shifted_20x45.toml",
                      ["--max-cycles", "60000000", *AUTO]),
-    "seed-0.3-module": ("run", _deep_seed, AUTO),
+    # to 0.3 module by the maximum: the cap (not the mean criterion) ends it; the seed-life
+    # run's rate after run-in (0.054 mm per 1e6 cycles) puts 0.75 mm near 1.4e7 cycles
+    "seed-0.3-module": ("life", CASES / "seed_pom_steel.toml",
+                        ["--wear-limit-modules", "0.3", "--max-cycles", "16000000", *AUTO]),
     "shifted-default": ("run", CASES / "pom_steel_shifted_20x45.toml", []),
 }
 
@@ -112,10 +106,10 @@ def render(records: dict) -> str:
              "processes, default settings unless the command says otherwise). Machine: "
              f"{platform.machine()}, {os.cpu_count()} cores, shared with other work (wall "
              "times drift 10-30 % and more under load).", "",
-             "## Lives to 0.1 module, FE (CalculiX) against VDI 2736", "",
+             "## Lives, FE (CalculiX) against VDI 2736 (limit in brackets)", "",
              "| case | criterion | FE life / cycles | VDI 2736 life / cycles | FE / VDI |",
              "|---|---|---|---|---|"]
-    for name in ("seed-life", "seed-life-coarse", "shifted-life"):
+    for name in ("seed-life", "seed-life-coarse", "shifted-life", "seed-0.3-module"):
         r = records.get(name)
         if not r or "life" not in r:
             continue
@@ -160,9 +154,12 @@ def main() -> None:
     if not args.render:
         for name in args.only or list(ITEMS):
             print(f"== {name}", flush=True)
-            records[name] = run_item(name, args.out)
+            row = run_item(name, args.out)
+            # read again before writing: another item may have finished meanwhile
+            records = json.loads(RESULTS.read_text()) if RESULTS.is_file() else {}
+            records[name] = row
             RESULTS.write_text(json.dumps(records, indent=2))
-            print(json.dumps({k: v for k, v in records[name].items() if k != "life"}),
+            print(json.dumps({k: v for k, v in row.items() if k != "life"}),
                   flush=True)
     (HERE / "life.md").write_text(render(records))
 
