@@ -8,7 +8,7 @@ run folder: `gearwear life` of the seed case and of the shifted 20x45 pair to 0.
 (default dN auto), the seed's life to 0.3 module of maximum wear, and the shifted pair in
 one update (dN = N) and with its default increments (N and N/10). Results go to
 benchmarks/life.json (one record per item, kept between runs) and benchmarks/life.md;
-the seed's life.png is copied to docs/seed_life.png.
+the lives' life.png files are copied to docs/.
 """
 
 from __future__ import annotations
@@ -24,6 +24,9 @@ import time
 from pathlib import Path
 
 import pandas as pd
+
+from gearwear_ccx.case import load_case
+from gearwear_ccx.life import crossing, read_history, vdi_lives
 
 HERE = Path(__file__).resolve().parent
 CASES = HERE.parent / "cases"
@@ -51,12 +54,27 @@ ITEMS = {
     "seed-life-coarse": ("life", _coarse_seed, ["--max-cycles", "40000000", *AUTO]),
     "shifted-life": ("life", CASES / "pom_steel_shifted_20x45.toml",
                      ["--max-cycles", "60000000", *AUTO]),
-    # to 0.3 module by the maximum: the cap (not the mean criterion) ends it; the seed-life
-    # run's rate after run-in (0.054 mm per 1e6 cycles) puts 0.75 mm near 1.4e7 cycles
+    # to 0.3 module by the maximum: the cap (not the mean criterion) ends it; a first run
+    # capped at 1.6e7 wore 0.042 mm per 1e6 cycles after run-in (0.33 mm at 6.6e6), which
+    # puts 0.75 mm near 1.7e7 cycles
     "seed-0.3-module": ("life", CASES / "seed_pom_steel.toml",
-                        ["--wear-limit-modules", "0.3", "--max-cycles", "16000000", *AUTO]),
+                        ["--wear-limit-modules", "0.3", "--max-cycles", "24000000", *AUTO]),
     "shifted-default": ("run", CASES / "pom_steel_shifted_20x45.toml", []),
 }
+
+
+def _lives_at_modules(case_path: Path, run_dir: Path, modules: float) -> dict:
+    """FE and VDI 2736 lives to ``modules`` of wear read off a run that went deeper (the
+    0.3-module run also gives the 0.1-module life, with the same code)."""
+    case = load_case(case_path)
+    limit = modules * case.pair.module_mm
+    history, vdi = read_history(run_dir), vdi_lives(case, limit)
+    return {"wear_limit_mm": limit,
+            "life_cycles_fe_max": crossing(history, "max_wear_mm", limit),
+            "life_cycles_fe_mean": crossing(history, "mean_wear_mm", limit),
+            "life_cycles_vdi_max": vdi.life_cycles_max,
+            "life_cycles_vdi_mean": vdi.life_cycles_mean,
+            "life_cycles_vdi_mean_one_pair": vdi.life_cycles_mean_one_pair}
 
 
 def _history(folder: Path) -> list[pd.DataFrame]:
@@ -91,8 +109,12 @@ def run_item(name: str, out: Path) -> dict:
     life = folder / "run" / "life.json"
     if life.is_file():
         row["life"] = json.loads(life.read_text())
-    if name == "seed-life" and (folder / "run" / "life.png").is_file():
-        shutil.copy(folder / "run" / "life.png", HERE.parent / "docs" / "seed_life.png")
+        if "--wear-limit-modules" in extra:
+            row["life_0.1_module"] = _lives_at_modules(case_path, folder / "run", 0.1)
+    figure = {"seed-life": "seed_life.png", "shifted-life": "shifted_life.png",
+              "seed-0.3-module": "seed_life_0.3_module.png"}.get(name)
+    if figure and (folder / "run" / "life.png").is_file():
+        shutil.copy(folder / "run" / "life.png", HERE.parent / "docs" / figure)
     return row
 
 
@@ -109,11 +131,10 @@ def render(records: dict) -> str:
              "## Lives, FE (CalculiX) against VDI 2736 (limit in brackets)", "",
              "| case | criterion | FE life / cycles | VDI 2736 life / cycles | FE / VDI |",
              "|---|---|---|---|---|"]
-    for name in ("seed-life", "seed-life-coarse", "shifted-life", "seed-0.3-module"):
-        r = records.get(name)
-        if not r or "life" not in r:
-            continue
-        life = r["life"]
+    lives = [(name, records[name][key]) for name in ("seed-life", "seed-life-coarse",
+                                                     "shifted-life", "seed-0.3-module")
+             for key in ("life", "life_0.1_module") if key in records.get(name, {})]
+    for name, life in lives:
         for crit, fe_key, vdi_key in (("max", "fe_max", "vdi_max"),
                                       ("mean (W_m)", "fe_mean", "vdi_mean"),
                                       ("mean (eq. 7, one pair)", "fe_mean",
