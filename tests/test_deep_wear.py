@@ -84,10 +84,12 @@ def test_remeshing_an_unworn_tooth_keeps_the_wear_rate(seed_passes, ccx, tmp_pat
 def test_remeshing_a_worn_tooth_against_the_bdm_mesh(seed_passes):
     """After 10^6 cycles of wear (0.12 mm, still carried by the BDM mesh) the pair
     re-meshed from its worn outline gives the next update's wear within 1.5 % of the pass
-    on the BDM mesh (measured 1.18 %: the issue's 1 % is missed; the differences change
-    sign from node to node, the two meshes' discretisation errors, the size of the mesh's
-    own 1.05 % against the converged reference); the carried wear is the applied wear at
-    the same places."""
+    on the BDM mesh (measured 1.18 %: the issue's 1 % is missed). The difference is two
+    long waves of about 2 % of the peak in the double-contact stretches (the load split
+    between the pairs), not the outline (an outline on the BDM mesh's own polyline gives
+    1.33 %): the unworn tooth meshed at a 2 % larger contact size moves the rate by 1.09 %,
+    so 1 % is the default mesh's own mesh-to-mesh scatter (docs/life.md). The carried
+    wear is the applied wear at the same places."""
     scene, _, _, bdm_pair, rate_bdm, remeshed, rate_remeshed = seed_passes
     change = _band_change(scene, remeshed, rate_bdm, rate_remeshed)
     print(f"worn re-mesh: next update's wear changed {change * 100:.3f} % in the band")
