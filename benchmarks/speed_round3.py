@@ -68,6 +68,9 @@ ITEMS = [
     Item("new_band_1.0_fine_0.2", "new (fraction 0.05), positions 1.0 half-width apart and "
          "the 0.2 mm fine layer", "new", wear={**F05, "band_step_fraction": 1.0},
          mesh={"fine_depth_mm": 0.2, "grading": 1.0}),
+    # measured after the revert: the fraction on the landed start angles (1.2 margin)
+    Item("new_delcon_0.02_landed_start", "contact change fraction 0.02 alone, on the landed "
+         "start angles (after the revert)", "new", wear={"contact_change_fraction": 0.02}),
     Item("old_model1", "old default, Model 1", "old", dn="N"),
     Item("new_model1", "new start angles, fraction 0.05, Model 1", "new", dn="N", wear=F05),
 ]
