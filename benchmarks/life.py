@@ -21,12 +21,15 @@ import shutil
 import subprocess
 import sys
 import time
+from dataclasses import asdict
 from pathlib import Path
 
 import pandas as pd
 
 from gearwear_ccx.case import load_case
-from gearwear_ccx.life import crossing, read_history, vdi_lives
+from gearwear_ccx.geometry import pair_geometry
+from gearwear_ccx.life import crossing, life_result, read_history, vdi_lives
+from gearwear_ccx.plots import plot_life
 
 HERE = Path(__file__).resolve().parent
 CASES = HERE.parent / "cases"
@@ -61,6 +64,8 @@ ITEMS = {
                         ["--wear-limit-modules", "0.3", "--max-cycles", "24000000", *AUTO]),
     "shifted-default": ("run", CASES / "pom_steel_shifted_20x45.toml", []),
 }
+FIGURES = {"seed-life": "seed_life.png", "shifted-life": "shifted_life.png",
+           "seed-0.3-module": "seed_life_0.3_module.png"}  # docs/ names of the life.png
 
 
 def _lives_at_modules(case_path: Path, run_dir: Path, modules: float) -> dict:
@@ -77,8 +82,50 @@ def _lives_at_modules(case_path: Path, run_dir: Path, modules: float) -> dict:
             "life_cycles_vdi_mean_one_pair": vdi.life_cycles_mean_one_pair}
 
 
+def draw_so_far(name: str, out: Path) -> Path:
+    """life.png of a life item whose run was stopped before its end (from its history so
+    far, as `gearwear life` draws it at the end), copied to docs/ like a finished one."""
+    command, case_path, extra = ITEMS[name]
+    run = out / name / "run"
+    case = load_case(case_path)
+    limit = float(extra[extra.index("--wear-limit-modules") + 1]) * case.pair.module_mm
+    cap = int(extra[extra.index("--max-cycles") + 1])
+    geo = pair_geometry(case.pair)
+    frame = pd.read_csv(run / "history.csv")
+    result = life_result(limit, {"pinion": vdi_lives(case, limit, geo)}, read_history(run),
+                         cap, int(frame["ccx_runs"].sum()), float(frame["wall_s"].sum()))
+    plot_life(run, geo, case, result, read_history(run))
+    target = HERE.parent / "docs" / FIGURES[name]
+    shutil.copy(run / "life.png", target)
+    records = json.loads(RESULTS.read_text()) if RESULTS.is_file() else {}
+    records[name] = {"name": name, "command": " ".join(["gearwear", command, case_path.name,
+                                                         *extra]),
+                     "exit": -1, "wall_s": float(frame["wall_s"].sum()),
+                     "message": f"stopped by hand before its end: {result.note}",
+                     **_run_stats(run), "life_so_far": asdict(result),
+                     "life_0.1_module": _lives_at_modules(case_path, run, 0.1)}
+    RESULTS.write_text(json.dumps(records, indent=2))
+    return target
+
+
 def _history(folder: Path) -> list[pd.DataFrame]:
     return [pd.read_csv(p) for p in sorted(folder.rglob("history.csv"))]
+
+
+def _run_stats(run: Path) -> dict:
+    """Counts and end state of each history.csv under a run folder (one per dN)."""
+    row = {}
+    hists = _history(run)
+    for k, h in enumerate(hists):
+        tag = "" if len(hists) == 1 else f"_{k}"
+        row.update({f"updates{tag}": len(h), f"remeshes{tag}": int(h["remeshed"].sum()),
+                    f"lowest_scaled_jacobian{tag}": float(h["min_scaled_jacobian"].min()),
+                    f"max_wear_mm{tag}": float(h["max_wear_mm"].iloc[-1]),
+                    f"mean_wear_mm{tag}": float(h["mean_wear_mm"].iloc[-1]),
+                    f"cycles_done{tag}": int(h["cycles_done"].iloc[-1]),
+                    f"ccx_runs{tag}": int(h["ccx_runs"].sum()),
+                    f"error_vs_vdi{tag}": float(h["error_vs_vdi"].iloc[-1])})
+    return row
 
 
 def run_item(name: str, out: Path) -> dict:
@@ -96,23 +143,13 @@ def run_item(name: str, out: Path) -> dict:
     row = {"name": name, "command": " ".join(["gearwear", command, case_path.name, *extra]),
            "exit": proc.returncode, "wall_s": wall,
            "message": proc.stderr.strip().splitlines()[-1] if proc.returncode else ""}
-    hists = _history(folder / "run")
-    for k, h in enumerate(hists):
-        tag = "" if len(hists) == 1 else f"_{k}"
-        row.update({f"updates{tag}": len(h), f"remeshes{tag}": int(h["remeshed"].sum()),
-                    f"lowest_scaled_jacobian{tag}": float(h["min_scaled_jacobian"].min()),
-                    f"max_wear_mm{tag}": float(h["max_wear_mm"].iloc[-1]),
-                    f"mean_wear_mm{tag}": float(h["mean_wear_mm"].iloc[-1]),
-                    f"cycles_done{tag}": int(h["cycles_done"].iloc[-1]),
-                    f"ccx_runs{tag}": int(h["ccx_runs"].sum()),
-                    f"error_vs_vdi{tag}": float(h["error_vs_vdi"].iloc[-1])})
+    row.update(_run_stats(folder / "run"))
     life = folder / "run" / "life.json"
     if life.is_file():
         row["life"] = json.loads(life.read_text())
         if "--wear-limit-modules" in extra:
             row["life_0.1_module"] = _lives_at_modules(case_path, folder / "run", 0.1)
-    figure = {"seed-life": "seed_life.png", "shifted-life": "shifted_life.png",
-              "seed-0.3-module": "seed_life_0.3_module.png"}.get(name)
+    figure = FIGURES.get(name)
     if figure and (folder / "run" / "life.png").is_file():
         shutil.copy(folder / "run" / "life.png", HERE.parent / "docs" / figure)
     return row
@@ -170,7 +207,12 @@ def main() -> None:
     ap.add_argument("--only", nargs="*", choices=sorted(ITEMS))
     ap.add_argument("--out", type=Path, default=Path("runs/life-benchmark"))
     ap.add_argument("--render", action="store_true", help="only rewrite life.md")
+    ap.add_argument("--draw-so-far", metavar="NAME", choices=sorted(FIGURES),
+                    help="draw life.png of a life item stopped before its end, then exit")
     args = ap.parse_args()
+    if args.draw_so_far:
+        print(draw_so_far(args.draw_so_far, args.out))
+        return
     records = json.loads(RESULTS.read_text()) if RESULTS.is_file() else {}
     if not args.render:
         for name in args.only or list(ITEMS):
