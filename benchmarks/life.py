@@ -91,10 +91,10 @@ def draw_so_far(name: str, out: Path) -> Path:
     limit = float(extra[extra.index("--wear-limit-modules") + 1]) * case.pair.module_mm
     cap = int(extra[extra.index("--max-cycles") + 1])
     geo = pair_geometry(case.pair)
-    frame = pd.read_csv(run / "history.csv")
-    result = life_result(limit, {"pinion": vdi_lives(case, limit, geo)}, read_history(run),
-                         cap, int(frame["ccx_runs"].sum()), float(frame["wall_s"].sum()))
-    plot_life(run, geo, case, result, read_history(run))
+    frame, history = pd.read_csv(run / "history.csv"), read_history(run)
+    result = life_result(limit, {"pinion": vdi_lives(case, limit, geo)}, history, cap,
+                         int(frame["ccx_runs"].sum()), float(frame["wall_s"].sum()))
+    plot_life(run, geo, case, result, history)
     target = HERE.parent / "docs" / FIGURES[name]
     shutil.copy(run / "life.png", target)
     records = json.loads(RESULTS.read_text()) if RESULTS.is_file() else {}
