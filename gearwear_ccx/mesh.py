@@ -403,77 +403,39 @@ def _set_size_field(gmsh, built: list[_Built], field: SizeField) -> None:
     field_api.setAsBackgroundMesh(both)
 
 
-def _extract(gmsh, built: _Built, name: str, center, angle, node_offset: int,
-             elem_offset: int) -> GearMesh:
-    """Collect nodes, elements (renumbered from the offsets), node sets and surfaces."""
-    mesh = gmsh.model.mesh
+def _gmsh_blocks(mesh, built: _Built, name: str) -> dict[str, np.ndarray]:
+    """The surface's elements as gmsh node tags, one block per solver element type."""
     etypes, etags, enodes = mesh.getElements(2, built.surface)
     blocks: dict[str, np.ndarray] = {}
-    gmsh_tags: dict[str, np.ndarray] = {}
     for et, tags, conn in zip(etypes, etags, enodes, strict=True):
         if et not in GMSH_TYPES:
             raise MeshError(f"gmsh produced element type {et} on the {name}, which the "
                             "solver decks do not support; use mesh.element = \"tri\"")
         tname, _ = GMSH_TYPES[et]
-        n_per = len(conn) // len(tags)
-        blocks[tname] = np.asarray(conn, dtype=np.int64).reshape(-1, n_per)
-        gmsh_tags[tname] = np.asarray(tags, dtype=np.int64)
-    used = np.unique(np.concatenate([b.ravel() for b in blocks.values()]))
-    all_tags, all_xyz, _ = mesh.getNodes()
-    xyz = np.asarray(all_xyz).reshape(-1, 3)
-    lookup = dict(zip(np.asarray(all_tags, dtype=np.int64).tolist(), range(len(all_tags)),
-                      strict=True))
-    coords = xyz[[lookup[t] for t in used.tolist()], :2]
-    new_id = {int(t): node_offset + i + 1 for i, t in enumerate(used.tolist())}
-    renum = np.vectorize(new_id.__getitem__, otypes=[np.int64])
-    elements: dict[str, np.ndarray] = {}
-    element_ids: dict[str, np.ndarray] = {}
-    next_id = elem_offset
-    for tname in sorted(blocks):
-        conn = renum(blocks[tname])
-        conn = _orient_counter_clockwise(conn, coords, node_offset, tname)
-        elements[tname] = conn
-        element_ids[tname] = np.arange(next_id + 1, next_id + 1 + len(conn), dtype=np.int64)
-        next_id += len(conn)
-    node_ids = np.arange(node_offset + 1, node_offset + 1 + len(used), dtype=np.int64)
+        blocks[tname] = np.asarray(conn, dtype=np.int64).reshape(-1, len(conn) // len(tags))
+    return blocks
 
-    # boundary edges -> (element, face)
-    edge_owner: dict[tuple[int, int], tuple[int, int]] = {}
+
+def _boundary_edge_owner(elements: dict[str, np.ndarray], element_ids: dict[str, np.ndarray]
+                         ) -> dict[tuple[int, int], tuple[int, int]]:
+    """Each element edge (sorted corner ids) -> (element id, face number): on the
+    boundary an edge has one owner, which is what a surface lists."""
+    owner: dict[tuple[int, int], tuple[int, int]] = {}
     for tname, conn in elements.items():
         n_corner = 3 if tname.startswith("tri") else 4
         for row, eid in zip(conn, element_ids[tname], strict=True):
             for face, (a, b) in enumerate(FACE_CORNERS[n_corner], start=1):
-                key = (min(row[a], row[b]), max(row[a], row[b]))
-                edge_owner[key] = (int(eid), face)
+                owner[(min(row[a], row[b]), max(row[a], row[b]))] = (int(eid), face)
+    return owner
 
-    def curve_nodes(tags: list[int]) -> np.ndarray:
-        ids: list[int] = []
-        for t in tags:
-            ntags, _, _ = mesh.getNodes(1, t, includeBoundary=True)
-            ids.extend(new_id[int(n)] for n in ntags)
-        return np.unique(np.asarray(ids, dtype=np.int64))
 
-    def curve_faces(tags: list[int]) -> np.ndarray:
-        faces: list[tuple[int, int]] = []
-        for t in tags:
-            ltypes, _, lnodes = mesh.getElements(1, t)
-            for lt, ln in zip(ltypes, lnodes, strict=True):
-                n_per = {1: 2, 8: 3}[int(lt)]
-                arr = np.asarray(ln, dtype=np.int64).reshape(-1, n_per)
-                for a, b in arr[:, :2]:
-                    ia, ib = new_id[int(a)], new_id[int(b)]
-                    key = (min(ia, ib), max(ia, ib))
-                    if key not in edge_owner:
-                        raise MeshError(f"boundary edge {key} of the {name} has no element")
-                    faces.append(edge_owner[key])
-        return np.asarray(sorted(set(faces)), dtype=np.int64).reshape(-1, 2)
-
+def _curve_groups(built: _Built) -> dict[str, list[int]]:
+    """gmsh curve tags of each node set / surface the decks name: the rim, the sides, the
+    active flanks (all and per tooth), the tips, and every piece that can touch."""
     groups: dict[str, list[int]] = {"RIM": [], "SIDES": [], "FLANKS": [], "TIPS": [],
                                     "CONTACT": []}
     per_tooth: dict[str, list[int]] = {}
-    all_boundary: list[int] = []
     for tag, c in built.curves:
-        all_boundary.append(tag)
         if c.kind == "rim":
             groups["RIM"].append(tag)
         elif c.kind == "side":
@@ -490,8 +452,58 @@ def _extract(gmsh, built: _Built, name: str, center, angle, node_offset: int,
         if is_contact_piece(c) and tag not in groups["CONTACT"]:
             raise MeshError(f"internal: {c.kind} piece missing from the CONTACT set")
     groups.update(per_tooth)
+    return groups
+
+
+def _extract(gmsh, built: _Built, name: str, center, angle, node_offset: int,
+             elem_offset: int) -> GearMesh:
+    """Collect nodes, elements (renumbered from the offsets), node sets and surfaces."""
+    mesh = gmsh.model.mesh
+    blocks = _gmsh_blocks(mesh, built, name)
+    used = np.unique(np.concatenate([b.ravel() for b in blocks.values()]))
+    all_tags, all_xyz, _ = mesh.getNodes()
+    xyz = np.asarray(all_xyz).reshape(-1, 3)
+    lookup = dict(zip(np.asarray(all_tags, dtype=np.int64).tolist(), range(len(all_tags)),
+                      strict=True))
+    coords = xyz[[lookup[t] for t in used.tolist()], :2]
+    new_id = {int(t): node_offset + i + 1 for i, t in enumerate(used.tolist())}
+    renum = np.vectorize(new_id.__getitem__, otypes=[np.int64])
+    elements: dict[str, np.ndarray] = {}
+    element_ids: dict[str, np.ndarray] = {}
+    next_id = elem_offset
+    for tname in sorted(blocks):
+        elements[tname] = _orient_counter_clockwise(renum(blocks[tname]), coords, node_offset,
+                                                    tname)
+        element_ids[tname] = np.arange(next_id + 1, next_id + 1 + len(elements[tname]),
+                                       dtype=np.int64)
+        next_id += len(elements[tname])
+    node_ids = np.arange(node_offset + 1, node_offset + 1 + len(used), dtype=np.int64)
+    edge_owner = _boundary_edge_owner(elements, element_ids)
+
+    def curve_nodes(tags: list[int]) -> np.ndarray:
+        ids: list[int] = []
+        for t in tags:
+            ntags, _, _ = mesh.getNodes(1, t, includeBoundary=True)
+            ids.extend(new_id[int(n)] for n in ntags)
+        return np.unique(np.asarray(ids, dtype=np.int64))
+
+    def curve_faces(tags: list[int]) -> np.ndarray:
+        faces: list[tuple[int, int]] = []
+        for t in tags:
+            ltypes, _, lnodes = mesh.getElements(1, t)
+            for lt, ln in zip(ltypes, lnodes, strict=True):
+                arr = np.asarray(ln, dtype=np.int64).reshape(-1, {1: 2, 8: 3}[int(lt)])
+                for a, b in arr[:, :2]:
+                    ia, ib = new_id[int(a)], new_id[int(b)]
+                    key = (min(ia, ib), max(ia, ib))
+                    if key not in edge_owner:
+                        raise MeshError(f"boundary edge {key} of the {name} has no element")
+                    faces.append(edge_owner[key])
+        return np.asarray(sorted(set(faces)), dtype=np.int64).reshape(-1, 2)
+
+    groups = _curve_groups(built)
     node_sets = {key: curve_nodes(tags) for key, tags in groups.items()}
-    node_sets["BOUNDARY"] = curve_nodes(all_boundary)
+    node_sets["BOUNDARY"] = curve_nodes([tag for tag, _ in built.curves])
     node_sets["ALL"] = node_ids
     surfaces = {key: curve_faces(tags) for key, tags in groups.items()
                 if key not in ("RIM", "SIDES")}
