@@ -282,19 +282,12 @@ def _tip_rounding(gear: GearGeometry, name: str = "gear") -> tuple[float, np.nda
     return r_t, p + rho * n_in
 
 
-def pair_geometry(spec: PairSpec) -> PairGeometry:
-    """Derive the pair's working geometry and check that it can run."""
-    if spec.module_mm <= 0:
-        raise GeometryError(f"module_mm = {spec.module_mm}: must be > 0")
-    if not 10.0 <= spec.pressure_angle_deg <= 35.0:
-        raise GeometryError(
-            f"pressure_angle_deg = {spec.pressure_angle_deg}: allowed 10 to 35 degrees")
-    alpha = math.radians(spec.pressure_angle_deg)
-    m = spec.module_mm
-    p1 = _gear_geometry(spec.pinion, m, alpha, spec.rack, "pinion")
-    p2 = _gear_geometry(spec.gear, m, alpha, spec.rack, "gear")
+def _centre_distance(spec: PairSpec, p1: GearGeometry, p2: GearGeometry, alpha: float
+                     ) -> tuple[float, float]:
+    """Centre distance and working pressure angle: the given distance, else the
+    backlash-free one of the nominal shifts (thinning then shows up as backlash)."""
     z1, z2 = p1.teeth, p2.teeth
-    a0 = m * (z1 + z2) / 2.0
+    a0 = spec.module_mm * (z1 + z2) / 2.0
 
     def tight_distance(x_sum: float) -> tuple[float, float]:
         """Centre distance and working pressure angle of a backlash-free mesh."""
@@ -302,37 +295,28 @@ def pair_geometry(spec: PairSpec) -> PairGeometry:
         aw = inverse_involute(inv_aw)
         return a0 * math.cos(alpha) / math.cos(aw), aw
 
-    # Default distance from the nominal shifts; thinning then shows up as backlash.
-    a_nominal, alpha_w_nominal = tight_distance(p1.profile_shift + p2.profile_shift)
-    a_tight, _ = tight_distance(p1.generating_shift + p2.generating_shift)
     if spec.center_distance_mm is None:
-        a, alpha_w = a_nominal, alpha_w_nominal
-    else:
-        a = spec.center_distance_mm
-        if a < a_tight - 1e-9:
-            raise GeometryError(
-                f"center_distance_mm = {a:g} is smaller than {a_tight:.4f} mm, the "
-                "distance at which these profile shifts mesh without backlash: the teeth "
-                "would interfere; increase it or reduce the profile shifts")
-        alpha_w = math.acos(a0 * math.cos(alpha) / a)
-    rw1 = a * z1 / (z1 + z2)
-    rw2 = a * z2 / (z1 + z2)
-    # Backlash on the working circles (same circular pitch on both) from the thicknesses.
-    pw = 2.0 * math.pi * rw1 / z1
-    backlash = pw - p1.thickness_at(rw1) - p2.thickness_at(rw2)
-    c1 = a - p1.tip_radius_mm - p2.root_radius_mm
-    c2 = a - p2.tip_radius_mm - p1.root_radius_mm
-    for name, c in (("pinion", c1), ("gear", c2)):
-        if c <= 0.0:
-            raise GeometryError(
-                f"the {name} tip hits the mating root (tip clearance {c:.3f} mm): "
-                "increase center_distance_mm or reduce the profile shifts")
+        return tight_distance(p1.profile_shift + p2.profile_shift)
+    a = spec.center_distance_mm
+    a_tight, _ = tight_distance(p1.generating_shift + p2.generating_shift)
+    if a < a_tight - 1e-9:
+        raise GeometryError(
+            f"center_distance_mm = {a:g} is smaller than {a_tight:.4f} mm, the "
+            "distance at which these profile shifts mesh without backlash: the teeth "
+            "would interfere; increase it or reduce the profile shifts")
+    return a, math.acos(a0 * math.cos(alpha) / a)
+
+
+def _line_of_action(p1: GearGeometry, p2: GearGeometry, a: float, alpha_w: float
+                    ) -> LineOfAction:
+    """The path of contact A..E on T1T2 (where the involutes end: at a tip rounding, if
+    any), checked for interference at the base circles and below the form radii and for a
+    contact ratio of at least 1."""
     rb1, rb2 = p1.base_radius_mm, p2.base_radius_mm
     length = a * math.sin(alpha_w)
-    # the path of contact ends where the involutes end (at a tip rounding, if any)
     g_E = math.sqrt(p1.tip_form_radius_mm**2 - rb1**2)
     g_A = length - math.sqrt(p2.tip_form_radius_mm**2 - rb2**2)
-    g_C = rw1 * math.sin(alpha_w)
+    g_C = a * p1.teeth / (p1.teeth + p2.teeth) * math.sin(alpha_w)
     pb = p1.base_pitch_mm
     if g_A <= 0.0 or g_E >= length:
         raise GeometryError(
@@ -357,19 +341,50 @@ def pair_geometry(spec: PairSpec) -> PairGeometry:
         raise GeometryError(
             f"contact ratio {eps:.3f} < 1: the pair loses contact between teeth; "
             "use more teeth, a smaller center distance or a larger addendum")
-    loa = LineOfAction(length_T1T2_mm=length, g_A_mm=g_A, g_B_mm=g_E - pb, g_C_mm=g_C,
-                       g_D_mm=g_A + pb, g_E_mm=g_E)
+    return LineOfAction(length_T1T2_mm=length, g_A_mm=g_A, g_B_mm=g_E - pb, g_C_mm=g_C,
+                        g_D_mm=g_A + pb, g_E_mm=g_E)
+
+
+def pair_geometry(spec: PairSpec) -> PairGeometry:
+    """Derive the pair's working geometry and check that it can run."""
+    if spec.module_mm <= 0:
+        raise GeometryError(f"module_mm = {spec.module_mm}: must be > 0")
+    if not 10.0 <= spec.pressure_angle_deg <= 35.0:
+        raise GeometryError(
+            f"pressure_angle_deg = {spec.pressure_angle_deg}: allowed 10 to 35 degrees")
+    alpha = math.radians(spec.pressure_angle_deg)
+    m = spec.module_mm
+    p1 = _gear_geometry(spec.pinion, m, alpha, spec.rack, "pinion")
+    p2 = _gear_geometry(spec.gear, m, alpha, spec.rack, "gear")
+    z1, z2 = p1.teeth, p2.teeth
+    a, alpha_w = _centre_distance(spec, p1, p2, alpha)
+    rw1 = a * z1 / (z1 + z2)
+    rw2 = a * z2 / (z1 + z2)
+    # Backlash on the working circles (same circular pitch on both) from the thicknesses.
+    pw = 2.0 * math.pi * rw1 / z1
+    backlash = pw - p1.thickness_at(rw1) - p2.thickness_at(rw2)
+    c1 = a - p1.tip_radius_mm - p2.root_radius_mm
+    c2 = a - p2.tip_radius_mm - p1.root_radius_mm
+    for name, c in (("pinion", c1), ("gear", c2)):
+        if c <= 0.0:
+            raise GeometryError(
+                f"the {name} tip hits the mating root (tip clearance {c:.3f} mm): "
+                "increase center_distance_mm or reduce the profile shifts")
+    loa = _line_of_action(p1, p2, a, alpha_w)
+    pb = p1.base_pitch_mm
     warnings = []
     for name, gg in (("pinion", p1), ("gear", p2)):
         if gg.tip_thickness_mm < 0.25 * m:
             warnings.append(f"{name} tip thickness {gg.tip_thickness_mm:.3f} mm is below "
                             f"0.25 m = {0.25 * m:.3f} mm")
-    if g_C < g_A or g_C > g_E:
+    if not loa.g_A_mm <= loa.g_C_mm <= loa.g_E_mm:
         warnings.append("the pitch point lies outside the path of contact")
     return PairGeometry(
         pinion=p1, gear=p2, center_distance_mm=a, working_pressure_angle_rad=alpha_w,
         working_radius_pinion_mm=rw1, working_radius_gear_mm=rw2, line_of_action=loa,
-        contact_ratio=eps, approach_ratio=(g_C - g_A) / pb, recess_ratio=(g_E - g_C) / pb,
+        contact_ratio=(loa.g_E_mm - loa.g_A_mm) / pb,
+        approach_ratio=(loa.g_C_mm - loa.g_A_mm) / pb,
+        recess_ratio=(loa.g_E_mm - loa.g_C_mm) / pb,
         backlash_circumferential_mm=backlash, tip_clearance_pinion_mm=c1,
         tip_clearance_gear_mm=c2, warnings=tuple(warnings),
     )
