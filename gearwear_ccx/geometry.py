@@ -434,42 +434,39 @@ def _rotate(points: np.ndarray, angle: float) -> np.ndarray:
     return points @ np.array([[c, s], [-s, c]])
 
 
-def tooth_half_profile(gear: GearGeometry, n_involute: int = 40, n_fillet: int = 24,
-                       n_arc: int = 8, active_from_radius_mm: float | None = None
-                       ) -> ToothProfile:
-    """Counter-clockwise half profile of a tooth whose centre line is the +x axis.
+def _fillet_right(gear: GearGeometry, n_fillet: int) -> tuple[np.ndarray, float]:
+    """The trochoid fillet of the right side, root bottom up to the involute start, in the
+    frame whose tooth centre line is +y; and the roll angle of the root bottom.
 
     The fillet is the envelope of the tool tip circle: in the rack frame its centre
     follows the rack, the contact normal passes through the rolling point, and the
-    point is taken on the circle beyond the centre as seen from that point.
-    With ``active_from_radius_mm`` the involute is split there: ``involute`` is the part
-    above (where contact happens), ``lower_involute`` the part between the form radius
-    and the split (empty without a split).
-    """
+    point is taken on the circle beyond the centre as seen from that point. The tool's
+    datum line is y = r + x_gen m and the tool tooth to the right (+u) of the gear tooth
+    cuts its right flank and fillet."""
     m, alpha, r = gear.module_mm, gear.pressure_angle_rad, gear.reference_radius_mm
-    rack = gear.rack
-    rho = rack.root_radius * m
-    h_tool = rack.dedendum * m
-    x_gen = gear.generating_shift
-    # Work in a frame whose tooth centre line is +y (turned to +x at the end): the tool's
-    # datum line is y = r + x_gen m and the tool tooth to the right (+u) of the gear
-    # tooth cuts its right flank and fillet; the right side is then mirrored.
-    datum = r + x_gen * m
-    y_c = datum - h_tool + rho
+    rho = gear.rack.root_radius * m
+    h_tool = gear.rack.dedendum * m
+    y_c = r + gear.generating_shift * m - h_tool + rho
     u_c = math.pi * m / 4.0 + (h_tool - rho) * math.tan(alpha) + rho / math.cos(alpha)
     phi0 = u_c / r  # tool tip circle straight below the rolling point: root bottom
     phi1 = (u_c - (y_c - r) / math.tan(alpha)) / r  # contact normal reaches the flank
-    phis = np.linspace(phi0, phi1, n_fillet)
     pts = []
-    for phi in phis:
+    for phi in np.linspace(phi0, phi1, n_fillet):
         cx, cy = u_c - r * phi, y_c
         dx, dy = cx - 0.0, cy - r
         d = math.hypot(dx, dy)
         wx, wy = cx + rho * dx / d, cy + rho * dy / d
         c, s = math.cos(phi), math.sin(phi)
         pts.append((c * wx + s * wy, -s * wx + c * wy))
-    fillet_right = np.array(pts)  # from root bottom up to the involute start, right side
-    # Involute of the right side from form radius to tip, in the same (+y centre) frame.
+    return np.array(pts), phi0
+
+
+def _involute_right(gear: GearGeometry, n_involute: int, active_from_radius_mm: float | None
+                    ) -> tuple[np.ndarray, int, float]:
+    """The right side's involute from the form radius to the tip (form) radius, in the +y
+    centre-line frame; how many of its first points lie below the split radius; and the
+    half-thickness angle at its end (rad)."""
+    m = gear.module_mm
     r_end = gear.tip_form_radius_mm or gear.tip_radius_mm
     r_split = gear.form_radius_mm
     if active_from_radius_mm is not None:
@@ -482,23 +479,47 @@ def tooth_half_profile(gear: GearGeometry, n_involute: int = 40, n_fillet: int =
         np.linspace(gear.form_radius_mm, r_split, n_lower + 1)[:-1] if n_lower else [],
         np.linspace(r_split, r_end, n_involute)])
     half = gear.half_thickness_angle(radii)
-    inv_right = np.column_stack([radii * np.sin(half), radii * np.cos(half)])
+    return (np.column_stack([radii * np.sin(half), radii * np.cos(half)]), n_lower,
+            float(half[-1]))
+
+
+def _tip_edge_right(gear: GearGeometry, involute_end: np.ndarray, n_arc: int) -> np.ndarray:
+    """The tip rounding's arc from the involute's end to the tip circle (empty when the
+    tip is sharp), in the +y centre-line frame."""
+    if gear.tip_edge_radius_mm <= 0.0:
+        return np.empty((0, 2))
+    _, centre = _tip_rounding(gear)
+    start = involute_end - centre
+    stop = centre / np.linalg.norm(centre) * gear.tip_radius_mm - centre
+    a0, a1 = math.atan2(start[1], start[0]), math.atan2(stop[1], stop[0])
+    angles = np.linspace(a0, a1, max(n_arc, 12))
+    edge = centre[None, :] + gear.tip_edge_radius_mm * np.column_stack([np.cos(angles),
+                                                                        np.sin(angles)])
+    edge[0] = involute_end
+    return edge
+
+
+def tooth_half_profile(gear: GearGeometry, n_involute: int = 40, n_fillet: int = 24,
+                       n_arc: int = 8, active_from_radius_mm: float | None = None
+                       ) -> ToothProfile:
+    """Counter-clockwise half profile of a tooth whose centre line is the +x axis.
+
+    Built on the right side of a tooth whose centre line is +y (root, trochoid fillet,
+    involute, tip rounding, tip), then turned. With ``active_from_radius_mm`` the involute
+    is split there: ``involute`` is the part above (where contact happens),
+    ``lower_involute`` the part between the form radius and the split (empty without a
+    split).
+    """
+    m = gear.module_mm
+    fillet_right, phi0 = _fillet_right(gear, n_fillet)
+    inv_right, n_lower, half_tip = _involute_right(gear, n_involute, active_from_radius_mm)
     # Consistency: fillet end must coincide with the involute start.
     gap = float(np.hypot(*(fillet_right[-1] - inv_right[0])))
     if gap > 1e-6 * m:
         raise GeometryError(f"internal: fillet and involute do not meet (gap {gap:.2e} mm)")
     fillet_right[-1] = inv_right[0]
-    half_tip = float(half[-1])
-    edge_right = np.empty((0, 2))
-    if gear.tip_edge_radius_mm > 0.0:
-        _, centre = _tip_rounding(gear)
-        rho = gear.tip_edge_radius_mm
-        start = inv_right[-1] - centre
-        stop = centre / np.linalg.norm(centre) * gear.tip_radius_mm - centre
-        a0, a1 = math.atan2(start[1], start[0]), math.atan2(stop[1], stop[0])
-        angles = np.linspace(a0, a1, max(n_arc, 12))
-        edge_right = centre[None, :] + rho * np.column_stack([np.cos(angles), np.sin(angles)])
-        edge_right[0] = inv_right[-1]
+    edge_right = _tip_edge_right(gear, inv_right[-1], n_arc)
+    if len(edge_right):
         half_tip = math.atan2(edge_right[-1, 0], edge_right[-1, 1])
     tip_angles = np.linspace(half_tip, 0.0, n_arc)
     tip_right = np.column_stack([gear.tip_radius_mm * np.sin(tip_angles),
