@@ -569,30 +569,37 @@ def sector_outline(gear: GearGeometry, n_teeth: int, rim_radius_mm: float,
             f"the root radius {gear.root_radius_mm:.3f} mm")
     prof = tooth_half_profile(gear, active_from_radius_mm=active_from_radius_mm, **resolution)
     pitch = 2.0 * math.pi / gear.teeth
+    curves: list[OutlineCurve] = []
+    for k in range(teeth_offset, teeth_offset + n_teeth):
+        curves.extend(_tooth_curves(prof, k, k * pitch))
+    merged = _merge_tip_halves(curves)
+    return merged + _sides_and_rim(merged[0].points[0], merged[-1].points[-1],
+                                   gear.root_radius_mm, rim_radius_mm)
 
+
+def _tooth_curves(prof: ToothProfile, tooth: int, rot_rad: float) -> list[OutlineCurve]:
+    """One tooth's pieces counter-clockwise (increasing polar angle): the clockwise side
+    from its root up, then the counter-clockwise side from its tip down; empty pieces
+    (no split, no tip rounding) left out."""
     def mirror(p: np.ndarray) -> np.ndarray:
         return np.column_stack([p[:, 0], -p[:, 1]])
 
-    curves: list[OutlineCurve] = []
-    first, last = teeth_offset, teeth_offset + n_teeth - 1
-    for k in range(first, last + 1):
-        rot = k * pitch
-        cw_side = [("root", mirror(prof.root)), ("fillet", mirror(prof.fillet)),
-                   ("lower_flank", mirror(prof.lower_involute)),
-                   ("flank", mirror(prof.involute)), ("edge", mirror(prof.edge)),
-                   ("tip", mirror(prof.tip))]
-        ccw_side = [("tip", prof.tip[::-1]), ("edge", prof.edge[::-1]),
-                    ("flank", prof.involute[::-1]),
-                    ("lower_flank", prof.lower_involute[::-1]),
-                    ("fillet", prof.fillet[::-1]), ("root", prof.root[::-1])]
-        cw_side = [(kind, pts) for kind, pts in cw_side if len(pts)]
-        ccw_side = [(kind, pts) for kind, pts in ccw_side if len(pts)]
-        # counter-clockwise: the clockwise side first (increasing polar angle)
-        for kind, pts in cw_side:
-            curves.append(OutlineCurve(kind, "cw", k, _rotate(pts, rot)))
-        for kind, pts in ccw_side:
-            curves.append(OutlineCurve(kind, "ccw", k, _rotate(pts, rot)))
-    # merge the two half tip arcs of each tooth into one curve
+    cw_side = [("root", mirror(prof.root)), ("fillet", mirror(prof.fillet)),
+               ("lower_flank", mirror(prof.lower_involute)),
+               ("flank", mirror(prof.involute)), ("edge", mirror(prof.edge)),
+               ("tip", mirror(prof.tip))]
+    ccw_side = [("tip", prof.tip[::-1]), ("edge", prof.edge[::-1]),
+                ("flank", prof.involute[::-1]),
+                ("lower_flank", prof.lower_involute[::-1]),
+                ("fillet", prof.fillet[::-1]), ("root", prof.root[::-1])]
+    return ([OutlineCurve(kind, "cw", tooth, _rotate(pts, rot_rad))
+             for kind, pts in cw_side if len(pts)]
+            + [OutlineCurve(kind, "ccw", tooth, _rotate(pts, rot_rad))
+               for kind, pts in ccw_side if len(pts)])
+
+
+def _merge_tip_halves(curves: list[OutlineCurve]) -> list[OutlineCurve]:
+    """The two half tip arcs of each tooth as one curve."""
     merged: list[OutlineCurve] = []
     for c in curves:
         if (merged and c.kind == "tip" and merged[-1].kind == "tip"
@@ -601,14 +608,17 @@ def sector_outline(gear: GearGeometry, n_teeth: int, rim_radius_mm: float,
                                       np.vstack([merged[-1].points, c.points[1:]]))
         else:
             merged.append(c)
-    # sector sides and rim
-    start = merged[0].points[0]
-    end = merged[-1].points[-1]
+    return merged
+
+
+def _sides_and_rim(start: np.ndarray, end: np.ndarray, r_root: float, rim_radius_mm: float
+                   ) -> list[OutlineCurve]:
+    """The radial cuts from the teeth's ends (``end`` of the last tooth, ``start`` of the
+    first) to the rim, and the rim arc between them, closing the outline."""
     a_start = math.atan2(start[1], start[0])
     a_end = math.atan2(end[1], end[0])
     if a_end < a_start:
         a_end += 2.0 * math.pi
-    r_root = gear.root_radius_mm
     side_end = np.array([[r_root * math.cos(a_end), r_root * math.sin(a_end)],
                          [rim_radius_mm * math.cos(a_end), rim_radius_mm * math.sin(a_end)]])
     side_start = np.array([[rim_radius_mm * math.cos(a_start),
@@ -620,10 +630,8 @@ def sector_outline(gear: GearGeometry, n_teeth: int, rim_radius_mm: float,
     rim_angles = np.linspace(a_end, a_start, n_rim)
     rim = np.column_stack([rim_radius_mm * np.cos(rim_angles),
                            rim_radius_mm * np.sin(rim_angles)])
-    merged.append(OutlineCurve("side", "ccw", -1, side_end))
-    merged.append(OutlineCurve("rim", "", -1, rim))
-    merged.append(OutlineCurve("side", "cw", -1, side_start))
-    return merged
+    return [OutlineCurve("side", "ccw", -1, side_end), OutlineCurve("rim", "", -1, rim),
+            OutlineCurve("side", "cw", -1, side_start)]
 
 
 def place(points: np.ndarray, angle_rad: float, center: tuple[float, float]) -> np.ndarray:
