@@ -385,8 +385,8 @@ def _gear_wears(where: str, wears: bool | None, material: Material) -> bool:
     return wears
 
 
-def parse_case(data: Mapping[str, Any], where: str = "case") -> Case:
-    """Check a case given as a mapping (as tomllib returns it) and build the Case."""
+def _case_name(where: str, data: Mapping[str, Any]) -> str:
+    """The case's name, after checking the top level's keys and required sections."""
     unknown = sorted(set(data) - set(TOP_LEVEL))
     if unknown:
         raise _fail(where, unknown[0], f"is not a known key or section; allowed: "
@@ -397,37 +397,45 @@ def parse_case(data: Mapping[str, Any], where: str = "case") -> Case:
     if "name" not in data:
         raise _fail(where, "name", "is missing (required)")
     try:
-        name = _string()(data["name"])
+        return _string()(data["name"])
     except ValueError as err:
         raise _fail(where, "name", str(err)) from None
-    pair = _section(where, "pair", data["pair"], SCHEMA["pair"])
-    if isinstance(data["pinion"], dict) and "wears" in data["pinion"]:
-        raise _fail(where, "pinion.wears", "is not a key of [pinion]: the pinion always "
-                    "wears (its wear is what is computed); remove it, and set [gear] wears "
-                    "to choose whether the gear wears too")
-    pin = _section(where, "pinion", data["pinion"], SCHEMA["pinion"])
-    gear = _section(where, "gear", data["gear"], SCHEMA["gear"])
-    load = _section(where, "load", data["load"], SCHEMA["load"])
-    rack = _section(where, "rack", data.get("rack", {}), SCHEMA["rack"])
+
+
+def _mesh_section(where: str, data: Mapping[str, Any], module_mm: float) -> dict:
+    """[mesh] with the sizes not given scaled with the module (0.045 and 1 mm at the
+    seed's m = 2.5 mm)."""
     mesh_table = data.get("mesh", {})
     mesh = _section(where, "mesh", mesh_table, SCHEMA["mesh"])
-    # sizes not given scale with the module (0.045 and 1 mm at the seed's m = 2.5 mm)
     if isinstance(mesh_table, dict):
         for key, per_module in MESH_SIZES_PER_MODULE:
             if key not in mesh_table:
-                mesh[key] = per_module * pair["module_mm"]
+                mesh[key] = per_module * module_mm
     if mesh["contact_size_mm"] > mesh["global_size_mm"]:
         raise _fail(where, "mesh.contact_size_mm",
                     f"({mesh['contact_size_mm']:g}) must not exceed mesh.global_size_mm "
                     f"({mesh['global_size_mm']:g})")
+    return mesh
+
+
+def _wear_section(where: str, data: Mapping[str, Any], cycles: int | None) -> dict:
+    """[wear] with the engine's default quadrature; fixed cycle increments must divide
+    the case's cycles."""
     wear = _section(where, "wear", data.get("wear", {}), SCHEMA["wear"])
     if wear["quadrature"] is None:
         wear["quadrature"] = DEFAULT_QUADRATURE[wear["engine"]]
     for dn in wear["cycle_increments"]:
-        if load["cycles"] is not None and load["cycles"] % dn:
+        if cycles is not None and cycles % dn:
             raise _fail(where, "wear.cycle_increments",
-                        f"contains {dn}, which does not divide load.cycles = {load['cycles']}: "
+                        f"contains {dn}, which does not divide load.cycles = {cycles}: "
                         "use a divisor of the cycles (a fixed cycle increment)")
+    return wear
+
+
+def _chosen_materials(where: str, data: Mapping[str, Any], pin: dict, gear: dict
+                      ) -> dict[str, Material]:
+    """The pinion's and gear's materials from the built-in and the case's own library;
+    the pinion's needs a wear coefficient."""
     library = _materials(where, data.get("materials"))
     chosen = {}
     for role, spec in (("pinion", pin), ("gear", gear)):
@@ -439,6 +447,24 @@ def parse_case(data: Mapping[str, Any], where: str = "case") -> Case:
     if chosen["pinion"].wear_coefficient_mm3_per_Nm is None:
         raise _fail(where, f"materials.{chosen['pinion'].name}.wear_coefficient_mm3_per_Nm",
                     "is needed: the pinion is the gear whose wear is computed")
+    return chosen
+
+
+def parse_case(data: Mapping[str, Any], where: str = "case") -> Case:
+    """Check a case given as a mapping (as tomllib returns it) and build the Case."""
+    name = _case_name(where, data)
+    pair = _section(where, "pair", data["pair"], SCHEMA["pair"])
+    if isinstance(data["pinion"], dict) and "wears" in data["pinion"]:
+        raise _fail(where, "pinion.wears", "is not a key of [pinion]: the pinion always "
+                    "wears (its wear is what is computed); remove it, and set [gear] wears "
+                    "to choose whether the gear wears too")
+    pin = _section(where, "pinion", data["pinion"], SCHEMA["pinion"])
+    gear = _section(where, "gear", data["gear"], SCHEMA["gear"])
+    load = _section(where, "load", data["load"], SCHEMA["load"])
+    rack = _section(where, "rack", data.get("rack", {}), SCHEMA["rack"])
+    mesh = _mesh_section(where, data, pair["module_mm"])
+    wear = _wear_section(where, data, load["cycles"])
+    chosen = _chosen_materials(where, data, pin, gear)
     gear_wears = _gear_wears(where, gear["wears"], chosen["gear"])
     if gear_wears and wear["rigid_master"] == "yes":
         raise _fail(where, "wear.rigid_master", "= \"yes\", but the gear wears: a rigid gear "
