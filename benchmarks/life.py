@@ -63,9 +63,19 @@ ITEMS = {
     "seed-0.3-module": ("life", CASES / "seed_pom_steel.toml",
                         ["--wear-limit-modules", "0.3", "--max-cycles", "24000000", *AUTO]),
     "shifted-default": ("run", CASES / "pom_steel_shifted_20x45.toml", []),
+    # the other shipped cases to 0.3 module, caps from VDI 2736's one-pair mean life at
+    # that depth (1.44e7 shifted, 1.34e7 POM/PA66 pinion) and the FE/VDI 0.99 of the
+    # shifted pair's 0.1-module life: the mean criterion, not the cap, should end them
+    "shifted-0.3-module": ("life", CASES / "pom_steel_shifted_20x45.toml",
+                           ["--wear-limit-modules", "0.3", "--max-cycles", "18000000", *AUTO]),
+    "pom-pa66-0.3-module": ("life", CASES / "pom_pa66_17x34.toml",
+                            ["--wear-limit-modules", "0.3", "--max-cycles", "16000000",
+                             *AUTO]),
 }
 FIGURES = {"seed-life": "seed_life.png", "shifted-life": "shifted_life.png",
-           "seed-0.3-module": "seed_life_0.3_module.png"}  # docs/ names of the life.png
+           "seed-0.3-module": "seed_life_0.3_module.png",
+           "shifted-0.3-module": "shifted_life_0.3_module.png",
+           "pom-pa66-0.3-module": "pom_pa66_life_0.3_module.png"}  # docs/ names of the life.png
 
 
 def _lives_at_modules(case_path: Path, run_dir: Path, modules: float) -> dict:
@@ -169,7 +179,9 @@ def render(records: dict) -> str:
              "| case | criterion | FE life / cycles | VDI 2736 life / cycles | FE / VDI |",
              "|---|---|---|---|---|"]
     lives = [(name, records[name][key]) for name in ("seed-life", "seed-life-coarse",
-                                                     "shifted-life", "seed-0.3-module")
+                                                     "shifted-life", "seed-0.3-module",
+                                                     "shifted-0.3-module",
+                                                     "pom-pa66-0.3-module")
              for key in ("life", "life_0.1_module") if key in records.get(name, {})]
     for name, life in lives:
         for crit, fe_key, vdi_key in (("max", "fe_max", "vdi_max"),
