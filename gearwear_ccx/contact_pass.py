@@ -326,6 +326,17 @@ def angle_hint(results: list[PositionResult]) -> tuple[np.ndarray, np.ndarray]:
             np.array([r.angle_rad - r.closing_rad for r in results]))
 
 
+def _chains_at_rest(mesh, chains: list[SurfaceChain]
+                    ) -> list[tuple[SurfaceChain, np.ndarray, np.ndarray]]:
+    """(chain, body-frame coordinates, arc length) of each chain: what the other body's
+    nodes are projected onto."""
+    out = []
+    for chain in chains:
+        xy = chain_xy(mesh, chain)
+        out.append((chain, xy, chain.arc_length(xy)))
+    return out
+
+
 def pass_fields(scene: Scene, model: ContactModel, results: Sequence[ContactState],
                 chains: list[SurfaceChain] | None = None) -> list[PassField]:
     """Pressure and master coordinate of the nodes of each slave chain (default: all) at
@@ -333,10 +344,7 @@ def pass_fields(scene: Scene, model: ContactModel, results: Sequence[ContactStat
     geo = scene.geo
     z1, z2 = geo.pinion.teeth, geo.gear.teeth
     pinion, gear = model.pinion, model.gear
-    masters = []
-    for mc in model.master_chains:
-        xy0 = chain_xy(gear, mc)
-        masters.append((mc, xy0, mc.arc_length(xy0)))
+    masters = _chains_at_rest(gear, model.master_chains)
     fields = []
     for chain in model.slave_chains if chains is None else chains:
         xy_body = chain_xy(pinion, chain)
@@ -386,10 +394,7 @@ def gear_pass_fields(scene: Scene, model: ContactModel, results: Sequence[Contac
     z1, z2 = geo.pinion.teeth, geo.gear.teeth
     pinion, gear = model.pinion, model.gear
     reach = 0.25 * scene.case.mesh.contact_size_mm
-    slaves = []
-    for sc in model.slave_chains:
-        xy0 = chain_xy(pinion, sc)
-        slaves.append((sc, xy0, sc.arc_length(xy0)))
+    slaves = _chains_at_rest(pinion, model.slave_chains)
     fields = []
     for chain in model.master_chains if chains is None else chains:
         xy_body = chain_xy(gear, chain)
