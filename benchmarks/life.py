@@ -28,7 +28,7 @@ import pandas as pd
 
 from gearwear_ccx.case import load_case
 from gearwear_ccx.geometry import pair_geometry
-from gearwear_ccx.life import crossing, life_result, read_history, vdi_lives
+from gearwear_ccx.life import life_result, read_history, vdi_lives
 from gearwear_ccx.plots import plot_life
 
 HERE = Path(__file__).resolve().parent
@@ -78,18 +78,26 @@ FIGURES = {"seed-life": "seed_life.png", "shifted-life": "shifted_life.png",
            "pom-pa66-0.3-module": "pom_pa66_life_0.3_module.png"}  # docs/ names of the life.png
 
 
+def _vdi_by_body(case, limit_mm: float, geo) -> dict:
+    """VDI 2736 lives of each wearing flank (the gear's too when it wears), as
+    `gearwear life` computes them."""
+    bodies = ("pinion", "gear") if case.gear_wears else ("pinion",)
+    return {b: vdi_lives(case, limit_mm, geo, body=b) for b in bodies}
+
+
 def _lives_at_modules(case_path: Path, run_dir: Path, modules: float) -> dict:
     """FE and VDI 2736 lives to ``modules`` of wear read off a run that went deeper (the
-    0.3-module run also gives the 0.1-module life, with the same code)."""
+    0.3-module run also gives the 0.1-module life, with the same code); with both flanks
+    wearing, each life is the shorter flank's, each flank's under by_body."""
     case = load_case(case_path)
     limit = modules * case.pair.module_mm
-    history, vdi = read_history(run_dir), vdi_lives(case, limit)
-    return {"wear_limit_mm": limit,
-            "life_cycles_fe_max": crossing(history, "max_wear_mm", limit),
-            "life_cycles_fe_mean": crossing(history, "mean_wear_mm", limit),
-            "life_cycles_vdi_max": vdi.life_cycles_max,
-            "life_cycles_vdi_mean": vdi.life_cycles_mean,
-            "life_cycles_vdi_mean_one_pair": vdi.life_cycles_mean_one_pair}
+    history = read_history(run_dir)
+    result = life_result(limit, _vdi_by_body(case, limit, pair_geometry(case.pair)),
+                         history, history[-1].cycles_done, 0, 0.0)
+    keys = ("wear_limit_mm", "life_cycles_fe_max", "life_cycles_fe_mean",
+            "life_cycles_vdi_max", "life_cycles_vdi_mean", "life_cycles_vdi_mean_one_pair",
+            "by_body")
+    return {k: v for k, v in asdict(result).items() if k in keys and v != {}}
 
 
 def draw_so_far(name: str, out: Path) -> Path:
@@ -102,7 +110,7 @@ def draw_so_far(name: str, out: Path) -> Path:
     cap = int(extra[extra.index("--max-cycles") + 1])
     geo = pair_geometry(case.pair)
     frame, history = pd.read_csv(run / "history.csv"), read_history(run)
-    result = life_result(limit, {"pinion": vdi_lives(case, limit, geo)}, history, cap,
+    result = life_result(limit, _vdi_by_body(case, limit, geo), history, cap,
                          int(frame["ccx_runs"].sum()), float(frame["wall_s"].sum()))
     plot_life(run, geo, case, result, history)
     target = HERE.parent / "docs" / FIGURES[name]

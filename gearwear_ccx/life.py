@@ -131,7 +131,7 @@ class LifeResult:
     max_cycles: int
     cycles_run: int
     reached: bool  # both FE criteria reached within the cap
-    max_wear_mm: float  # reached at the end of the run
+    max_wear_mm: float  # reached at the end of the run (both wearing: the deeper flank's)
     mean_wear_mm: float
     updates: int
     remeshes: int
@@ -140,27 +140,34 @@ class LifeResult:
     lowest_scaled_jacobian: float
     cycle_increments: list[int]
     note: str
-    by_body: dict = field(default_factory=dict)  # each flank's four lives when both wear
+    by_body: dict = field(default_factory=dict)  # each flank's lives and end wear when both wear
 
 
 def life_result(limit_mm: float, vdi: dict[str, VdiLives], history: list[CycleRecord],
                 max_cycles: int, ccx_runs: int, runtime_s: float) -> LifeResult:
     """The lives of the pair from the run's history: with both flanks wearing, each
     criterion's life is the shorter of the two flanks' (both are in ``by_body``)."""
-    by_body = {b: {"life_cycles_fe_max": crossing(history, CRITERIA[b][0], limit_mm),
-                   "life_cycles_fe_mean": crossing(history, CRITERIA[b][1], limit_mm),
-                   "life_cycles_vdi_max": v.life_cycles_max,
-                   "life_cycles_vdi_mean": v.life_cycles_mean,
-                   "life_cycles_vdi_mean_one_pair": v.life_cycles_mean_one_pair}
-               for b, v in vdi.items()}
-    pair = {k: _shortest([lives[k] for lives in by_body.values()])
-            for k in next(iter(by_body.values()))}
-    fe_max, fe_mean = pair["life_cycles_fe_max"], pair["life_cycles_fe_mean"]
     last = history[-1]
+    lives = {b: {"life_cycles_fe_max": crossing(history, CRITERIA[b][0], limit_mm),
+                 "life_cycles_fe_mean": crossing(history, CRITERIA[b][1], limit_mm),
+                 "life_cycles_vdi_max": v.life_cycles_max,
+                 "life_cycles_vdi_mean": v.life_cycles_mean,
+                 "life_cycles_vdi_mean_one_pair": v.life_cycles_mean_one_pair}
+             for b, v in vdi.items()}
+    pair = {k: _shortest([of_body[k] for of_body in lives.values()])
+            for k in next(iter(lives.values()))}
+    end_wear = {b: (getattr(last, CRITERIA[b][0]), getattr(last, CRITERIA[b][1]))
+                for b in vdi}
+    end_max = max(w for w, _ in end_wear.values())
+    end_mean = max(w for _, w in end_wear.values())
+    by_body = {b: {**lives[b], "max_wear_mm": end_wear[b][0], "mean_wear_mm": end_wear[b][1]}
+               for b in vdi}
+    fe_max, fe_mean = pair["life_cycles_fe_max"], pair["life_cycles_fe_mean"]
     reached = fe_max is not None and fe_mean is not None
+    which = " (the deeper flank's)" if len(vdi) > 1 else ""
     note = ("both criteria reached" if reached else
             f"the cap of {max_cycles:,} load cycles was reached first: maximum wear "
-            f"{last.max_wear_mm:.4f} mm, flank mean {last.mean_wear_mm:.4f} mm against the "
+            f"{end_max:.4f} mm, flank mean {end_mean:.4f} mm{which} against the "
             f"limit {limit_mm:g} mm; give a larger --max-cycles")
     return LifeResult(
         wear_limit_mm=limit_mm, life_cycles_fe_max=fe_max, life_cycles_fe_mean=fe_mean,
@@ -168,7 +175,7 @@ def life_result(limit_mm: float, vdi: dict[str, VdiLives], history: list[CycleRe
         life_cycles_vdi_mean=pair["life_cycles_vdi_mean"],
         life_cycles_vdi_mean_one_pair=pair["life_cycles_vdi_mean_one_pair"],
         max_cycles=max_cycles, cycles_run=last.cycles_done, reached=reached,
-        max_wear_mm=last.max_wear_mm, mean_wear_mm=last.mean_wear_mm, updates=len(history),
+        max_wear_mm=end_max, mean_wear_mm=end_mean, updates=len(history),
         remeshes=sum(h.remeshed for h in history), ccx_runs=ccx_runs, runtime_s=runtime_s,
         lowest_scaled_jacobian=min(h.min_scaled_jacobian for h in history),
         cycle_increments=[h.cycle_increment for h in history], note=note,

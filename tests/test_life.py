@@ -83,6 +83,10 @@ def test_the_pair_lives_as_long_as_its_first_flank_to_wear_out():
     assert (res.life_cycles_vdi_max, res.life_cycles_vdi_mean) == (50.0, 1000.0)
     assert res.by_body["pinion"]["life_cycles_fe_max"] is None  # 0.08 mm at the end
     assert res.by_body["gear"]["life_cycles_vdi_mean"] == 2000.0
+    # the wear reached is the deeper flank's: the gear's maximum, the pinion's mean
+    assert (res.max_wear_mm, res.mean_wear_mm) == (0.12, 0.02)
+    assert res.by_body["gear"]["max_wear_mm"] == 0.12
+    assert "maximum wear 0.1200 mm, flank mean 0.0200 mm (the deeper flank's)" in res.note
 
 
 def test_default_cap_without_load_cycles(seed):
