@@ -223,12 +223,12 @@ def _run_timed(ccx: CcxInfo, deck: Path, settings: PassSettings, pos: Position,
     step = f"contact position {pos.index} (g = {pos.g_mm:.3f} mm)"
     try:
         return run_ccx(ccx, deck, threads=settings.threads, step_name=step,
-                       timeout_s=settings.timeout_s), 1
+                       timeout_s=settings.timeout_s, stop_when_contact_lost=True), 1
     except SolverTimeout:
         report.note(f"  position {pos.index}: ccx took longer than {settings.timeout_s:g} s, "
                     "running it once more")
     return run_ccx(ccx, deck, threads=settings.threads, step_name=step,
-                   timeout_s=settings.timeout_s), 2
+                   timeout_s=settings.timeout_s, stop_when_contact_lost=True), 2
 
 
 def solve_position(scene: Scene, model: ContactModel, pos: Position, work: Path,

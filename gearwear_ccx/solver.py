@@ -53,6 +53,13 @@ _DIVERGENCE_MARKERS = (
 )
 # Messages that invalidate the results even when ccx exits with status 0.
 _FATAL_MARKERS = ("nonpositive jacobian",)
+# Iterations in a row without a single contact spring element, after contact had been
+# found, that mean the contact is lost for good: the load step of a deep-worn seed position
+# started without contact, solved a singular system (a displacement increment of 5.8e12 mm)
+# and then ran 360 iterations of cut-backs with no contact element before failing; the runs
+# that recover from such a singular iteration find contact again in the next iteration.
+CONTACT_LOST_ITERATIONS = 3
+_CONTACT_SPRINGS = re.compile(r"Number of contact spring elements\s*=\s*(\d+)")
 _JOB_NAME = re.compile(r"[A-Za-z0-9_][A-Za-z0-9_.+-]*")
 _VERSION = re.compile(r"Version\s+(\d+(?:\.\d+)+)")
 
@@ -63,6 +70,25 @@ class SolverDivergence(SolverError):
 
 class SolverTimeout(SolverError):
     """ccx did not finish within its time limit and was stopped."""
+
+
+@dataclass
+class ContactLoss:
+    """Watches ccx's output for a contact lost for good: CONTACT_LOST_ITERATIONS
+    iterations in a row with no contact spring element after some had been found."""
+
+    seen_contact: bool = False
+    zero_in_a_row: int = 0
+
+    def lost(self, line: str) -> bool:
+        match = _CONTACT_SPRINGS.search(line)
+        if match is None:
+            return False
+        if int(match.group(1)) > 0:
+            self.seen_contact, self.zero_in_a_row = True, 0
+        elif self.seen_contact:
+            self.zero_in_a_row += 1
+        return self.zero_in_a_row >= CONTACT_LOST_ITERATIONS
 
 
 @dataclass(frozen=True)
@@ -291,12 +317,14 @@ def _start_ccx(command: list[str], workdir: Path, env: dict[str, str], what: str
 
 
 def _stream_output(proc: subprocess.Popen, log_path: Path,
-                   on_line: Callable[[str], None] | None, timeout_s: float | None
-                   ) -> tuple[int, list[str], bool]:
+                   on_line: Callable[[str], None] | None, timeout_s: float | None,
+                   contact: ContactLoss | None = None) -> tuple[int, list[str], bool, bool]:
     """Copy the running ccx's output to ``log_path`` and ``on_line`` until it exits, killing
-    it after ``timeout_s``; (exit status, output lines, whether it was killed for time).
+    it after ``timeout_s`` (or when ``contact`` sees the contact lost for good); (exit
+    status, output lines, whether it was killed for time, whether for a lost contact).
     The process never outlives this call, even when ``on_line`` raises."""
     lines: list[str] = []
+    contact_lost = False
     timed_out = threading.Event()
 
     def _kill() -> None:
@@ -315,6 +343,10 @@ def _stream_output(proc: subprocess.Popen, log_path: Path,
                 lines.append(line)
                 if on_line is not None:
                     on_line(line)
+                if contact is not None and contact.lost(line):
+                    contact_lost = True
+                    proc.kill()
+                    break
         returncode = proc.wait()
     finally:
         if timer is not None:
@@ -324,7 +356,7 @@ def _stream_output(proc: subprocess.Popen, log_path: Path,
             proc.wait()
         if proc.stdout is not None:
             proc.stdout.close()
-    return returncode, lines, timed_out.is_set()
+    return returncode, lines, timed_out.is_set(), contact_lost
 
 
 def run_ccx(
@@ -336,6 +368,7 @@ def run_ccx(
     on_line: Callable[[str], None] | None = None,
     timeout_s: float | None = None,
     environ: Mapping[str, str] | None = None,
+    stop_when_contact_lost: bool = False,
 ) -> RunResult:
     """Run ccx on one deck and return the paths and counts of the run.
 
@@ -346,6 +379,8 @@ def run_ccx(
     a *file name* that is not a safe ASCII job name is refused with InputError (no symlink
     workaround). ``threads`` goes to ``OMP_NUM_THREADS`` and ``CCX_NPROC_EQUATION_SOLVER`` in a
     copy of ``environ`` (default: the current environment, which is not modified).
+    ``stop_when_contact_lost``: stop ccx once its contact is lost for good (ContactLoss),
+    with SolverDivergence at once instead of after the minute of cut-backs that fail anyway.
 
     Raises SolverError naming ``step_name`` and the deck, quoting ccx's ``*ERROR`` lines, when
     ccx exits non-zero, reports a nonpositive Jacobian, or never prints ``Job finished``;
@@ -370,7 +405,8 @@ def run_ccx(
     start = time.monotonic()
     proc = _start_ccx(command, workdir, env, f"cannot start ccx at {exe} for step "
                       f"{step_name!r} of {deck}")
-    returncode, lines, timed_out = _stream_output(proc, log_path, on_line, timeout_s)
+    returncode, lines, timed_out, contact_lost = _stream_output(
+        proc, log_path, on_line, timeout_s, ContactLoss() if stop_when_contact_lost else None)
     wall_s = time.monotonic() - start
 
     if timed_out:
@@ -379,6 +415,13 @@ def run_ccx(
             f"ccx did not finish step {step_name!r} of {deck} within {timeout_s:g} s and was "
             f"stopped; the log is {log_path}. Allow a longer timeout, or check the log for "
             "repeated cutbacks and use smaller increments."
+        )
+    if contact_lost:
+        raise SolverDivergence(
+            f"ccx was stopped in step {step_name!r} of {deck}: {CONTACT_LOST_ITERATIONS} "
+            "iterations in a row found no contact element after contact had been found (the "
+            f"system is singular, a body free to move); the log is {log_path}. Start the "
+            "contact step further into mesh (a larger start angle)."
         )
     analyse_log(lines, returncode, step_name, deck)
     if not frd_path.is_file():

@@ -22,6 +22,9 @@ in the job's directory. Modes:
 * ``diverge``: the end of ccx 2.20's log when an increment is cut back too often, ending
   with "*ERROR: too many cutbacks", and its exit status 201;
 * ``hang``: prints ccx's banner, then sleeps until killed;
+* ``contact-lost``: a contact step that finds contact, then a load step whose iterations
+  find no contact spring element (as ccx 2.20 did on a deep-worn seed position, 360 of
+  them before it failed), one every 10 ms until killed;
 * ``exit201``: an input error as ccx reports one ("*ERROR reading ..."), exit status 201;
 * ``truncated-frd``: the real ccx, then the .frd cut to its first half (no end record),
   ccx's exit status kept: the run looks finished and the results are damaged.
@@ -41,7 +44,7 @@ import sys
 import time
 from pathlib import Path
 
-MODES = ("ok", "diverge", "hang", "exit201", "truncated-frd")
+MODES = ("ok", "diverge", "hang", "exit201", "truncated-frd", "contact-lost")
 BANNER = """
 ************************************************************
 
@@ -85,6 +88,15 @@ maximum number of iterations for face-to-face contact reached
  best solution and residuals are in the frd file
 
 """
+
+
+def _iteration(n: int, springs: int) -> str:
+    """One Newton iteration as ccx 2.20 prints it (contact springs, then the residual)."""
+    return (f"\n iteration {n}\n\n Number of contact spring elements={springs}\n\n"
+            " largest residual force= 0.000000 in node 548 and dof 2\n"
+            f" largest increment of disp= {3.8e-1 if springs else 5.8e12:e}\n")
+
+
 INPUT_ERROR = """
  *ERROR reading *SOLID SECTION: nonexistent material
 
@@ -182,6 +194,15 @@ def main(argv: list[str]) -> int:
     if mode == "hang":
         while True:
             time.sleep(3600)
+    if mode == "contact-lost":  # the seed's 0, 2335, ..., 803 in the contact step
+        for n, springs in enumerate((0, 2335, 1689, 803), start=1):
+            _say(_iteration(n, springs))
+        _say("\n convergence\n\n increment 1 attempt 1\n actual total time=2.000000e+00\n")
+        n = 0
+        while True:
+            n += 1
+            _say(_iteration(n, 0))
+            time.sleep(0.01)
     # truncated-frd: the real ccx as a child that dies with this process (run_ccx's
     # timeout kills only the process it started)
     status = subprocess.run([_real_ccx(), *argv], check=False,

@@ -71,6 +71,40 @@ def test_hang_is_stopped_by_the_timeout(fake, tmp_path):
     assert "contact_slide.log" in str(info.value)
 
 
+def test_a_lost_contact_stops_ccx_at_once_as_a_divergence(fake, tmp_path):
+    """The position engine's runs stop when the load step has lost its contact for good
+    (the ladder then retries with a larger start angle); without the watch the same run
+    only ends at the time limit."""
+    deck = _deck(tmp_path / "pos_016")
+    with pytest.raises(SolverDivergence, match=r"3 iterations in a row found no contact"):
+        run_ccx(fake, deck, timeout_s=60.0, stop_when_contact_lost=True,
+                environ=_env(FAKE_CCX_MODE="contact-lost"))
+    log = (deck.parent / "contact_slide.log").read_text()
+    assert log.count("Number of contact spring elements=0") == 4  # step 1's first + 3
+    with pytest.raises(SolverError, match=r"within 1 s and was stopped"):
+        run_ccx(fake, _deck(tmp_path / "again"), timeout_s=1.0,
+                environ=_env(FAKE_CCX_MODE="contact-lost"))
+
+
+def test_contact_loss_counts_only_zero_iterations_after_contact():
+    """ccx's first iteration of a step has no contact spring yet, and a run that solved a
+    singular iteration can find contact again at once (a deep-worn seed position: 982,
+    0, 6097, ... converged); only zeros in a row after contact mean it is lost."""
+    from gearwear_ccx.solver import ContactLoss
+
+    def lost_after(counts: list[int]) -> int | None:
+        watch = ContactLoss()
+        for k, n in enumerate(counts, start=1):
+            if watch.lost(f" Number of contact spring elements={n}"):
+                return k
+        return None
+
+    assert lost_after([0, 0, 0, 0, 2103, 982, 0, 6097, 3914, 937]) is None
+    assert lost_after([0, 2335, 803, 803, 0, 0, 0, 0, 0]) == 7
+    assert lost_after([0, 2335, 0, 0, 12, 0, 0, 0]) == 8
+    assert not ContactLoss().lost(" largest increment of disp= 5.778903e+12")
+
+
 @pytest.mark.ccx
 @needs_ccx
 def test_ok_delegates_to_the_real_ccx(fake, tmp_path):

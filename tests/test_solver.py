@@ -262,3 +262,29 @@ def test_divergence_is_a_subclass(ccx, tmp_path):
         run_ccx(ccx, deck, step_name="squash")
     assert isinstance(info.value, SolverError)
     assert "step 'squash'" in str(info.value) and "smaller or more increments" in str(info.value)
+
+
+@pytest.mark.ccx
+@needs_ccx
+def test_a_deep_worn_position_that_loses_its_contact_is_stopped_early(ccx, tmp_path):
+    """A seed position on a flank worn 0.37 mm (cycle 41 of the 0.3-module life, g = 19.49
+    mm, data/ccx/deep_worn_position): started at 8.1 mrad, 0.01 mrad short of the loaded
+    angle, the load step finds no contact element; ccx alone cut back for 360 iterations
+    (8,404 lines of log) before failing. The watch stops it within the first load
+    iterations, and the same deck started at 8.7 mrad solves to the loaded angle."""
+    from gearwear_ccx.results import read_dat_nodes
+
+    source = DATA / "deep_worn_position"
+    shutil.copy(source / "mesh.inp", tmp_path / "mesh.inp")
+    deck = tmp_path / "pos.inp"
+    text = (source / "pos.inp").read_text()
+    deck.write_text(text)
+    with pytest.raises(SolverDivergence, match="no contact element"):
+        run_ccx(ccx, deck, step_name="contact position 16", stop_when_contact_lost=True)
+    log = (tmp_path / "pos.log").read_text().splitlines()
+    assert len(log) < 1000
+    deck.write_text(text.replace("2694, 1, 1, 8.1e-03", "2694, 1, 1, 8.7e-03"))
+    result = run_ccx(ccx, deck, step_name="contact position 16", stop_when_contact_lost=True)
+    rotation = [b for b in read_dat_nodes(result.dat_path, "PINION_ROTATION")
+                if b.quantity.startswith("displacement")]
+    assert rotation[-1].values[0, 0] == pytest.approx(8.110e-3, abs=2e-6)
