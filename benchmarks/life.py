@@ -2,13 +2,15 @@
 the end of life).
 
     .venv/bin/python benchmarks/life.py [--only NAME ...] [--out DIR] [--render]
+    .venv/bin/python benchmarks/life.py --record NAME [--note TEXT] [--out DIR]
 
 Each item is one `gearwear` command run in its own process, its results read from the
 run folder: `gearwear life` of the seed case and of the shifted 20x45 pair to 0.1 module
 (default dN auto), the seed's life to 0.3 module of maximum wear, and the shifted pair in
 one update (dN = N) and with its default increments (N and N/10). Results go to
 benchmarks/life.json (one record per item, kept between runs) and benchmarks/life.md;
-the lives' life.png files are copied to docs/.
+the lives' life.png files are copied to docs/. `--record` records an item's run folder
+that was stopped by hand or finished with `gearwear life --resume` outside this script.
 """
 
 from __future__ import annotations
@@ -100,30 +102,35 @@ def _lives_at_modules(case_path: Path, run_dir: Path, modules: float) -> dict:
     return {k: v for k, v in asdict(result).items() if k in keys and v != {}}
 
 
-def draw_so_far(name: str, out: Path) -> Path:
-    """life.png of a life item whose run was stopped before its end (from its history so
-    far, as `gearwear life` draws it at the end), copied to docs/ like a finished one."""
+def record(name: str, out: Path, note: str = "") -> dict:
+    """Record a life item's run folder that was continued outside this script (stopped by
+    hand, or resumed with --resume): a finished run like run_item does; a stopped one with
+    life.png drawn from its history so far (as `gearwear life` draws it at the end) and its
+    lives so far. ``note`` says how the run was made."""
     command, case_path, extra = ITEMS[name]
     run = out / name / "run"
-    case = load_case(case_path)
-    limit = float(extra[extra.index("--wear-limit-modules") + 1]) * case.pair.module_mm
-    cap = int(extra[extra.index("--max-cycles") + 1])
-    geo = pair_geometry(case.pair)
-    frame, history = pd.read_csv(run / "history.csv"), read_history(run)
-    result = life_result(limit, _vdi_by_body(case, limit, geo), history, cap,
-                         int(frame["ccx_runs"].sum()), float(frame["wall_s"].sum()))
-    plot_life(run, geo, case, result, history)
-    target = HERE.parent / "docs" / FIGURES[name]
-    shutil.copy(run / "life.png", target)
+    frame = pd.read_csv(run / "history.csv")
+    row = {"name": name, "command": " ".join(["gearwear", command, case_path.name, *extra]),
+           "wall_s": float(frame["wall_s"].sum())}
+    if (run / "life.json").is_file():
+        row.update(exit=0, message=note)
+        row.update(_results(name, case_path, extra, run))
+    else:
+        case = load_case(case_path)
+        limit = float(extra[extra.index("--wear-limit-modules") + 1]) * case.pair.module_mm
+        cap = int(extra[extra.index("--max-cycles") + 1])
+        geo, history = pair_geometry(case.pair), read_history(run)
+        result = life_result(limit, _vdi_by_body(case, limit, geo), history, cap,
+                             int(frame["ccx_runs"].sum()), row["wall_s"])
+        plot_life(run, geo, case, result, history)
+        row.update(exit=-1, message=f"stopped by hand before its end: {result.note}"
+                   + (f"; {note}" if note else ""))
+        row.update(_results(name, case_path, extra, run))
+        row["life_so_far"] = asdict(result)
     records = json.loads(RESULTS.read_text()) if RESULTS.is_file() else {}
-    records[name] = {"name": name, "command": " ".join(["gearwear", command, case_path.name,
-                                                         *extra]),
-                     "exit": -1, "wall_s": float(frame["wall_s"].sum()),
-                     "message": f"stopped by hand before its end: {result.note}",
-                     **_run_stats(run), "life_so_far": asdict(result),
-                     "life_0.1_module": _lives_at_modules(case_path, run, 0.1)}
+    records[name] = row
     RESULTS.write_text(json.dumps(records, indent=2))
-    return target
+    return row
 
 
 def _history(folder: Path) -> list[pd.DataFrame]:
@@ -161,15 +168,21 @@ def run_item(name: str, out: Path) -> dict:
     row = {"name": name, "command": " ".join(["gearwear", command, case_path.name, *extra]),
            "exit": proc.returncode, "wall_s": wall,
            "message": proc.stderr.strip().splitlines()[-1] if proc.returncode else ""}
-    row.update(_run_stats(folder / "run"))
-    life = folder / "run" / "life.json"
-    if life.is_file():
-        row["life"] = json.loads(life.read_text())
-        if "--wear-limit-modules" in extra:
-            row["life_0.1_module"] = _lives_at_modules(case_path, folder / "run", 0.1)
+    row.update(_results(name, case_path, extra, folder / "run"))
+    return row
+
+
+def _results(name: str, case_path: Path, extra: list[str], run: Path) -> dict:
+    """A run folder's counts, its lives (life.json; and the 0.1-module ones of a deeper
+    run), with its life.png copied to docs/."""
+    row = _run_stats(run)
+    if (run / "life.json").is_file():
+        row["life"] = json.loads((run / "life.json").read_text())
+    if "--wear-limit-modules" in extra:
+        row["life_0.1_module"] = _lives_at_modules(case_path, run, 0.1)
     figure = FIGURES.get(name)
-    if figure and (folder / "run" / "life.png").is_file():
-        shutil.copy(folder / "run" / "life.png", HERE.parent / "docs" / figure)
+    if figure and (run / "life.png").is_file():
+        shutil.copy(run / "life.png", HERE.parent / "docs" / figure)
     return row
 
 
@@ -227,11 +240,14 @@ def main() -> None:
     ap.add_argument("--only", nargs="*", choices=sorted(ITEMS))
     ap.add_argument("--out", type=Path, default=Path("runs/life-benchmark"))
     ap.add_argument("--render", action="store_true", help="only rewrite life.md")
-    ap.add_argument("--draw-so-far", metavar="NAME", choices=sorted(FIGURES),
-                    help="draw life.png of a life item stopped before its end, then exit")
+    ap.add_argument("--record", metavar="NAME", choices=sorted(FIGURES),
+                    help="record the run folder of a life item continued by hand (stopped, "
+                         "or resumed with --resume), then exit")
+    ap.add_argument("--note", default="", help="with --record: how the run was made")
     args = ap.parse_args()
-    if args.draw_so_far:
-        print(draw_so_far(args.draw_so_far, args.out))
+    if args.record:
+        row = record(args.record, args.out, args.note)
+        print(json.dumps({k: v for k, v in row.items() if not k.startswith("life")}))
         return
     records = json.loads(RESULTS.read_text()) if RESULTS.is_file() else {}
     if not args.render:
