@@ -122,9 +122,12 @@ def record(name: str, out: Path, note: str = "") -> dict:
         geo, history = pair_geometry(case.pair), read_history(run)
         result = life_result(limit, _vdi_by_body(case, limit, geo), history, cap,
                              int(frame["ccx_runs"].sum()), row["wall_s"])
+        # life_result's note would blame the cap: say what happened
+        result.note = (f"stopped by hand before its end, after {result.cycles_run:,} load "
+                       f"cycles: maximum wear {result.max_wear_mm:.4f} mm, flank mean "
+                       f"{result.mean_wear_mm:.4f} mm against the limit {limit:g} mm")
         plot_life(run, geo, case, result, history)
-        row.update(exit=-1, message=f"stopped by hand before its end: {result.note}"
-                   + (f"; {note}" if note else ""))
+        row.update(exit=-1, message=result.note + (f"; {note}" if note else ""))
         row.update(_results(name, case_path, extra, run))
         row["life_so_far"] = asdict(result)
     records = json.loads(RESULTS.read_text()) if RESULTS.is_file() else {}
@@ -153,6 +156,14 @@ def _run_stats(run: Path) -> dict:
     return row
 
 
+def _last_line(stderr: str, returncode: int) -> str:
+    """What a failed item said last (a run killed by a signal says nothing)."""
+    if returncode == 0:
+        return ""
+    lines = stderr.strip().splitlines()
+    return lines[-1] if lines else f"exit status {returncode}, nothing on stderr"
+
+
 def run_item(name: str, out: Path) -> dict:
     command, case, extra = ITEMS[name]
     folder = out / name
@@ -167,7 +178,7 @@ def run_item(name: str, out: Path) -> dict:
     (folder / "stdout.txt").write_text(proc.stdout + proc.stderr)
     row = {"name": name, "command": " ".join(["gearwear", command, case_path.name, *extra]),
            "exit": proc.returncode, "wall_s": wall,
-           "message": proc.stderr.strip().splitlines()[-1] if proc.returncode else ""}
+           "message": _last_line(proc.stderr, proc.returncode)}
     row.update(_results(name, case_path, extra, folder / "run"))
     return row
 
@@ -203,7 +214,8 @@ def render(records: dict) -> str:
                                                      "shifted-life", "seed-0.3-module",
                                                      "shifted-0.3-module",
                                                      "pom-pa66-0.3-module")
-             for key in ("life", "life_0.1_module") if key in records.get(name, {})]
+             for key in ("life", "life_so_far", "life_0.1_module")
+             if key in records.get(name, {})]
     for name, life in lives:
         for crit, fe_key, vdi_key in (("max", "fe_max", "vdi_max"),
                                       ("mean (W_m)", "fe_mean", "vdi_mean"),
