@@ -30,7 +30,7 @@ import pandas as pd
 
 from gearwear_ccx.case import load_case
 from gearwear_ccx.geometry import pair_geometry
-from gearwear_ccx.life import life_result, read_history, vdi_lives
+from gearwear_ccx.life import life_result, read_history, vdi_lives_by_body
 from gearwear_ccx.plots import plot_life
 
 HERE = Path(__file__).resolve().parent
@@ -80,13 +80,6 @@ FIGURES = {"seed-life": "seed_life.png", "shifted-life": "shifted_life.png",
            "pom-pa66-0.3-module": "pom_pa66_life_0.3_module.png"}  # docs/ names of the life.png
 
 
-def _vdi_by_body(case, limit_mm: float, geo) -> dict:
-    """VDI 2736 lives of each wearing flank (the gear's too when it wears), as
-    `gearwear life` computes them."""
-    bodies = ("pinion", "gear") if case.gear_wears else ("pinion",)
-    return {b: vdi_lives(case, limit_mm, geo, body=b) for b in bodies}
-
-
 def _lives_at_modules(case_path: Path, run_dir: Path, modules: float) -> dict:
     """FE and VDI 2736 lives to ``modules`` of wear read off a run that went deeper (the
     0.3-module run also gives the 0.1-module life, with the same code); with both flanks
@@ -94,7 +87,7 @@ def _lives_at_modules(case_path: Path, run_dir: Path, modules: float) -> dict:
     case = load_case(case_path)
     limit = modules * case.pair.module_mm
     history = read_history(run_dir)
-    result = life_result(limit, _vdi_by_body(case, limit, pair_geometry(case.pair)),
+    result = life_result(limit, vdi_lives_by_body(case, limit, pair_geometry(case.pair)),
                          history, history[-1].cycles_done, 0, 0.0)
     keys = ("wear_limit_mm", "life_cycles_fe_max", "life_cycles_fe_mean",
             "life_cycles_vdi_max", "life_cycles_vdi_mean", "life_cycles_vdi_mean_one_pair",
@@ -120,7 +113,7 @@ def record(name: str, out: Path, note: str = "") -> dict:
         limit = float(extra[extra.index("--wear-limit-modules") + 1]) * case.pair.module_mm
         cap = int(extra[extra.index("--max-cycles") + 1])
         geo, history = pair_geometry(case.pair), read_history(run)
-        result = life_result(limit, _vdi_by_body(case, limit, geo), history, cap,
+        result = life_result(limit, vdi_lives_by_body(case, limit, geo), history, cap,
                              int(frame["ccx_runs"].sum()), row["wall_s"])
         # life_result's note would blame the cap: say what happened
         result.note = (f"stopped by hand before its end, after {result.cycles_run:,} load "

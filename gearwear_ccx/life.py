@@ -59,6 +59,12 @@ def vdi_lives(case: Case, limit_mm: float, geo: PairGeometry | None = None,
     return VdiLives(w_max, w_mean, limit_mm / w_max, limit_mm / w_mean, limit_mm / w_one_pair)
 
 
+def vdi_lives_by_body(case: Case, limit_mm: float, geo: PairGeometry) -> dict[str, VdiLives]:
+    """VDI 2736 lives of each wearing flank: the pinion's, and the gear's when it wears."""
+    return {b: vdi_lives(case, limit_mm, geo, b)
+            for b in (("pinion", "gear") if case.gear_wears else ("pinion",))}
+
+
 def check_limit(case: Case, limit_mm: float, geo: PairGeometry) -> None:
     """A wear limit a flank can reach: positive, and less than the whole tooth thickness
     at the working pitch circle (a flank cannot lose more than the tooth has)."""
@@ -265,8 +271,7 @@ def plan_life(case: Case, opts: RunOptions, limit_mm: float, max_cycles: int | N
     tooth, or a cap below one update) before anything runs."""
     geo = pair_geometry(case.pair)
     check_limit(case, limit_mm, geo)
-    by_body = {b: vdi_lives(case, limit_mm, geo, b)
-               for b in (("pinion", "gear") if case.gear_wears else ("pinion",))}
+    by_body = vdi_lives_by_body(case, limit_mm, geo)
     vdi = min(by_body.values(), key=lambda v: v.life_cycles_max)  # the flank to go first
     cap = max_cycles if max_cycles is not None else default_max_cycles(case, vdi)
     if opts.cycle_increment is not None:
@@ -300,4 +305,5 @@ def run_life(plan: LifePlan, out_dir: Path, ccx: CcxInfo,
 
 __all__ = ["DEFAULT_LIMIT_MODULES", "LifeResult", "VdiLives", "check_limit", "crossing",
            "default_max_cycles", "life_increment", "life_lines", "life_result", "plan_life",
-           "read_history", "run_life", "stop_at_limit", "vdi_lives", "write_life_json"]
+           "read_history", "run_life", "stop_at_limit", "vdi_lives", "vdi_lives_by_body",
+           "write_life_json"]
