@@ -103,11 +103,10 @@ def record(name: str, out: Path, note: str = "") -> dict:
     command, case_path, extra = ITEMS[name]
     run = out / name / "run"
     frame = pd.read_csv(run / "history.csv")
-    row = {"name": name, "command": " ".join(["gearwear", command, case_path.name, *extra]),
+    row = {"name": name, "command": _command_line(name, case_path),
            "wall_s": float(frame["wall_s"].sum())}
     if (run / "life.json").is_file():
         row.update(exit=0, message=note)
-        row.update(_results(name, case_path, extra, run))
     else:
         case = load_case(case_path)
         limit = float(extra[extra.index("--wear-limit-modules") + 1]) * case.pair.module_mm
@@ -120,9 +119,9 @@ def record(name: str, out: Path, note: str = "") -> dict:
                        f"cycles: maximum wear {result.max_wear_mm:.4f} mm, flank mean "
                        f"{result.mean_wear_mm:.4f} mm against the limit {limit:g} mm")
         plot_life(run, geo, case, result, history)
-        row.update(exit=-1, message=result.note + (f"; {note}" if note else ""))
-        row.update(_results(name, case_path, extra, run))
-        row["life_so_far"] = asdict(result)
+        row.update(exit=-1, message=result.note + (f"; {note}" if note else ""),
+                   life_so_far=asdict(result))
+    row.update(_results(name, case_path, extra, run))
     records = json.loads(RESULTS.read_text()) if RESULTS.is_file() else {}
     records[name] = row
     RESULTS.write_text(json.dumps(records, indent=2))
@@ -149,6 +148,12 @@ def _run_stats(run: Path) -> dict:
     return row
 
 
+def _command_line(name: str, case_path: Path) -> str:
+    """The `gearwear` command an item runs on ``case_path``, as the records show it."""
+    command, _, extra = ITEMS[name]
+    return " ".join(["gearwear", command, case_path.name, *extra])
+
+
 def _last_line(stderr: str, returncode: int) -> str:
     """What a failed item said last (a run killed by a signal says nothing)."""
     if returncode == 0:
@@ -169,8 +174,8 @@ def run_item(name: str, out: Path) -> dict:
     proc = subprocess.run(cmd, capture_output=True, text=True)
     wall = time.perf_counter() - t0
     (folder / "stdout.txt").write_text(proc.stdout + proc.stderr)
-    row = {"name": name, "command": " ".join(["gearwear", command, case_path.name, *extra]),
-           "exit": proc.returncode, "wall_s": wall,
+    row = {"name": name, "command": _command_line(name, case_path), "exit": proc.returncode,
+           "wall_s": wall,
            "message": _last_line(proc.stderr, proc.returncode)}
     row.update(_results(name, case_path, extra, folder / "run"))
     return row
