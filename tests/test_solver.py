@@ -288,3 +288,43 @@ def test_a_deep_worn_position_that_loses_its_contact_is_stopped_early(ccx, tmp_p
     rotation = [b for b in read_dat_nodes(result.dat_path, "PINION_ROTATION")
                 if b.quantity.startswith("displacement")]
     assert rotation[-1].values[0, 0] == pytest.approx(8.110e-3, abs=2e-6)
+
+
+@pytest.mark.ccx
+@needs_ccx
+def test_the_iterative_solver_gives_the_direct_answer_and_stops_on_a_singular_system(
+        ccx, tmp_path):
+    """``[wear] linear_solver = "iterative cholesky"`` on the deep-worn seed position: the
+    deck that solves gives SPOOLES's loaded angle (8.110 mrad); on the singular load step
+    of the 8.1 mrad start ccx's conjugate gradients ran 2 million iterations in 4 minutes
+    without converging: the watch stops the run as a divergence within seconds."""
+    from gearwear_ccx.results import read_dat_nodes
+
+    source = DATA / "deep_worn_position"
+    shutil.copy(source / "mesh.inp", tmp_path / "mesh.inp")
+    deck = tmp_path / "pos.inp"
+    text = (source / "pos.inp").read_text().replace(
+        "*STATIC\n", "*STATIC, SOLVER=ITERATIVE CHOLESKY\n")
+    assert text.count("SOLVER=ITERATIVE CHOLESKY") == 2
+    deck.write_text(text)
+    with pytest.raises(SolverDivergence, match="iterations of the iterative solver"):
+        run_ccx(ccx, deck, step_name="contact position 16", timeout_s=120.0)
+    log = (tmp_path / "pos.log").read_text()
+    assert "using the iterative solver" in log and log.count("\n") < 30_000
+    deck.write_text(text.replace("2694, 1, 1, 8.1e-03", "2694, 1, 1, 8.7e-03"))
+    result = run_ccx(ccx, deck, step_name="contact position 16", stop_when_contact_lost=True)
+    rotation = [b for b in read_dat_nodes(result.dat_path, "PINION_ROTATION")
+                if b.quantity.startswith("displacement")]
+    assert rotation[-1].values[0, 0] == pytest.approx(8.110e-3, abs=2e-6)
+
+
+def test_stalled_solve_counts_conjugate_gradient_lines_only():
+    """ccx prints "iteration= k, error= ..." for each conjugate-gradient step and
+    "iteration k" for each Newton iteration; only the former count, per solve."""
+    from gearwear_ccx.solver import STALLED_SOLVE_ITERATIONS, StalledSolve
+
+    watch = StalledSolve()
+    assert not watch.fired(" iteration= 99, error= 1.12e-02, limit=2.35e-07")
+    assert not watch.fired(f" iteration {STALLED_SOLVE_ITERATIONS + 5}")
+    assert not watch.fired(f"iteration= {STALLED_SOLVE_ITERATIONS}, error= 3.4e+10, limit=1e-06")
+    assert watch.fired(f"iteration= {STALLED_SOLVE_ITERATIONS + 1}, error= 3.4e+10, limit=1e-6")
