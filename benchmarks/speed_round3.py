@@ -50,7 +50,8 @@ class Item:
     mesh: dict = field(default_factory=dict)
 
 
-F05 = {"contact_change_fraction": 0.05}  # the first candidate, where most levers were tried
+F05 = {"contact_change_fraction": 0.05}
+IC = {"linear_solver": "iterative cholesky"}  # the first candidate, where most levers were tried
 ITEMS = [
     Item("old_model2", "old default (before round 3)", "old"),
     # measured at 4519e55, whose default this was; a run today measures this checkout's
@@ -71,6 +72,17 @@ ITEMS = [
     # measured after the revert: the fraction on the landed start angles (1.2 margin)
     Item("new_delcon_0.02_landed_start", "contact change fraction 0.02 alone, on the landed "
          "start angles (after the revert)", "new", wear={"contact_change_fraction": 0.02}),
+    # ccx's iterative Cholesky solver (one seed position: step 1 in 7 iterations instead of
+    # 9, the same angle to 7 digits, 0.85x the CPU time), alone and on the smaller model
+    Item("new_iterative_cholesky", "this checkout's default, ccx's iterative Cholesky "
+         "solver", "new", wear=IC),
+    Item("new_band_1.0_fine_0.2_ic", "positions 1.0 half-width apart, the 0.2 mm fine "
+         "layer, iterative Cholesky", "new", wear={**IC, "band_step_fraction": 1.0},
+         mesh={"fine_depth_mm": 0.2, "grading": 1.0}),
+    Item("new_band_1.0_fine_0.2_ic_delcon_0.02", "positions 1.0 half-width apart, the "
+         "0.2 mm fine layer, iterative Cholesky, contact change fraction 0.02", "new",
+         wear={**IC, "band_step_fraction": 1.0, "contact_change_fraction": 0.02},
+         mesh={"fine_depth_mm": 0.2, "grading": 1.0}),
     Item("old_model1", "old default, Model 1", "old", dn="N"),
     Item("new_model1", "new start angles, fraction 0.05, Model 1", "new", dn="N", wear=F05),
 ]
@@ -171,17 +183,8 @@ def _pct(v) -> str:
     return f"{100 * v:.2f}"
 
 
-def render(results: dict) -> str:
-    rows = results["rows"]
-    lines = [ROUND3_MARKER + ": start angles and contact convergence (measured back to back)",
-             "",
-             f"Produced by `.venv/bin/python benchmarks/speed_round3.py` on {results['machine']}"
-             f", {results['date']}: old = commit {results['old_commit']}, new = this checkout "
-             f"(commit {results['new_commit']} plus its working tree), every row run one after "
-             "the other in one session, --jobs 2. Errors against the stored reference as in "
-             "round 2.",
-             "",
-             "| item | lever | wall / s | ccx / s | ccx runs | iterations | L2 | max | pitch "
+def _table(rows: dict) -> list[str]:
+    lines = ["| item | lever | wall / s | ccx / s | ccx runs | iterations | L2 | max | pitch "
              "| root | vs VDI |",
              "|---|---|---|---|---|---|---|---|---|---|---|"]
     for r in rows.values():
@@ -194,11 +197,43 @@ def render(results: dict) -> str:
                      f"{r['ccx_runs']} | {r['iterations']} | {_pct(r['err_relative_l2_band'])} "
                      f"| {_pct(r['err_max_band'])} | {_pct(r['err_pitch'])} | "
                      f"{_pct(r['err_root'])} | {_pct(r['error_vs_vdi'])} |")
+    return lines
+
+
+def _ratio(rows: dict, new: str, old: str) -> list[str]:
+    if new not in rows or old not in rows or "failed" in rows[new] | rows[old]:
+        return []
+    return ["", f"{new} / {old}: wall {rows[new]['wall_s'] / rows[old]['wall_s']:.2f}, "
+            f"Newton iterations {rows[new]['iterations'] / rows[old]['iterations']:.2f}."]
+
+
+def render_batch(batch: dict) -> list[str]:
+    """A later --only run: its rows measured one after the other, each against the old
+    default of the same batch."""
+    lines = ["", f"### Batch of {batch['date']} (new = commit {batch['new_commit']} plus its "
+             f"working tree, old = {batch['old_commit']}, {batch['machine']})", "",
+             *_table(batch["rows"])]
+    for name in batch["rows"]:
+        if name.startswith("new_"):
+            lines += _ratio(batch["rows"], name, "old_model2")
+    return lines
+
+
+def render(results: dict) -> str:
+    rows = results["rows"]
+    lines = [ROUND3_MARKER + ": start angles and contact convergence (measured back to back)",
+             "",
+             f"Produced by `.venv/bin/python benchmarks/speed_round3.py` on {results['machine']}"
+             f", {results['date']}: old = commit {results['old_commit']}, new = this checkout "
+             f"(commit {results['new_commit']} plus its working tree), every row run one after "
+             "the other in one session, --jobs 2. Errors against the stored reference as in "
+             "round 2.",
+             "",
+             *_table(rows)]
     for new, old in (("new_model2", "old_model2"), ("new_model1", "old_model1")):
-        if new in rows and old in rows and "failed" not in rows[new] | rows[old]:
-            lines += ["", f"{new} / {old}: wall {rows[new]['wall_s'] / rows[old]['wall_s']:.2f}"
-                      f", Newton iterations "
-                      f"{rows[new]['iterations'] / rows[old]['iterations']:.2f}."]
+        lines += _ratio(rows, new, old)
+    for batch in results.get("later_batches", []):
+        lines += render_batch(batch)
     return "\n".join(lines) + "\n"
 
 
@@ -234,11 +269,9 @@ def main() -> None:
         return
     out = args.out or Path(tempfile.mkdtemp(prefix="gearwear-round3-"))
     results = measure(args.only or list(BY_NAME), args.old, out)
-    if args.only and RESULTS_JSON.is_file():  # rows added to an earlier run, marked so
+    if args.only and RESULTS_JSON.is_file():  # a later batch: its own table and ratios
         earlier = json.loads(RESULTS_JSON.read_text())
-        for row in results["rows"].values():
-            row["later_run"] = results["date"]
-        earlier["rows"].update(results["rows"])
+        earlier.setdefault("later_batches", []).append(results)
         results = earlier
     RESULTS_JSON.write_text(json.dumps(results, indent=2) + "\n")
     write_markdown(results)
