@@ -73,11 +73,18 @@ ITEMS = {
     "pom-pa66-0.3-module": ("life", CASES / "pom_pa66_17x34.toml",
                             ["--wear-limit-modules", "0.3", "--max-cycles", "16000000",
                              *AUTO]),
+    # the seed with both tips rounded by 0.1 module: does the worn flank end without the
+    # steel tip corner's pressure peaks? cap as the seed's 0.3-module run
+    "rounded-tips-0.3-module": ("life", CASES / "seed_pom_steel_rounded_tips.toml",
+                                ["--wear-limit-modules", "0.3", "--max-cycles", "24000000",
+                                 *AUTO]),
 }
+# docs/ names of the life.png
 FIGURES = {"seed-life": "seed_life.png", "shifted-life": "shifted_life.png",
            "seed-0.3-module": "seed_life_0.3_module.png",
            "shifted-0.3-module": "shifted_life_0.3_module.png",
-           "pom-pa66-0.3-module": "pom_pa66_life_0.3_module.png"}  # docs/ names of the life.png
+           "pom-pa66-0.3-module": "pom_pa66_life_0.3_module.png",
+           "rounded-tips-0.3-module": "rounded_tips_life_0.3_module.png"}
 
 
 def _lives_at_modules(case_path: Path, run_dir: Path, modules: float) -> dict:
@@ -211,7 +218,8 @@ def render(records: dict) -> str:
     lives = [(name, records[name][key]) for name in ("seed-life", "seed-life-coarse",
                                                      "shifted-life", "seed-0.3-module",
                                                      "shifted-0.3-module",
-                                                     "pom-pa66-0.3-module")
+                                                     "pom-pa66-0.3-module",
+                                                     "rounded-tips-0.3-module")
              for key in ("life", "life_so_far", "life_0.1_module")
              if key in records.get(name, {})]
     for name, life in lives:
