@@ -92,9 +92,6 @@ class WearSettings:
     # a position's contact counts as converged once fewer than this share of its contact
     # elements change in a Newton iteration (ccx's delcon); None: ccx's own default
     contact_change_fraction: float | None = None
-    # ccx's linear solver in the position decks: "spooles" (ccx's default, direct) or
-    # "iterative cholesky" (preconditioned conjugate gradients; benchmarks/RESULTS.md)
-    linear_solver: str = "spooles"
     rigid_modulus_ratio: float = 20.0
     friction_coefficient: float = 0.0  # Coulomb mu, in the normal load (see positions.py)
     min_element_quality: float = 0.05  # stop when the worn mesh's scaled Jacobian drops below
@@ -246,7 +243,6 @@ def _helix(v: Any) -> float:
 
 _REQUIRED = object()
 ENGINES = ("positions", "rotating")
-LINEAR_SOLVERS = ("spooles", "iterative cholesky")  # ccx *STATIC, SOLVER=
 # fewer increments than this put a band node's whole contact into one or two increments
 # (10 gave a 24,000 MPa spike and 58 % off VDI 2736 on the seed case)
 MIN_ROTATING_INCREMENTS = 10
@@ -302,7 +298,6 @@ SCHEMA: dict[str, dict[str, tuple[Checker, Any]]] = {
         "rigid_master": (_rigid, "auto"),
         "contact_stiffness_N_per_mm3": (_number(0.0, lo_open=True, unit="N/mm^3"), 1.0e5),
         "contact_change_fraction": (_number(0.0, 0.5, lo_open=True), None),
-        "linear_solver": (_string(LINEAR_SOLVERS), "spooles"),
         "rigid_modulus_ratio": (_number(1.0), 20.0),
         "friction_coefficient": (_number(0.0, 1.0), 0.0),
         "min_element_quality": (_number(0.0, 1.0), 0.05),

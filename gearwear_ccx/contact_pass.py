@@ -201,7 +201,6 @@ def _run_with_retries(scene: Scene, model: ContactModel, pos: Position,
             initial_angle_rad=closing + elastic * angle_factor,
             contact_stiffness_N_per_mm3=case.wear.contact_stiffness_N_per_mm3,
             contact_change_fraction=case.wear.contact_change_fraction,
-            linear_solver=case.wear.linear_solver,
             increment=increment, slab_thickness_mm=case.mesh.slab_thickness_mm,
         )
         (work / "pos.inp").write_text(render_position_deck(spec))

@@ -221,7 +221,6 @@ class PositionDeck:
     max_increments: int = 100
     slab_thickness_mm: float = 0.0  # > 0: one-layer 3D slab, z held (the seed's model)
     contact_change_fraction: float | None = None  # [wear] contact_change_fraction
-    linear_solver: str = "spooles"  # [wear] linear_solver
 
 
 def render_position_deck(spec: PositionDeck) -> str:
@@ -246,8 +245,6 @@ def render_position_deck(spec: PositionDeck) -> str:
         increment=spec.increment, max_increments=spec.max_increments,
         slab_thickness_mm=spec.slab_thickness_mm,
         contact_change_fraction=spec.contact_change_fraction,
-        solver_option=("" if spec.linear_solver == "spooles"
-                       else f", SOLVER={spec.linear_solver.upper()}"),
     )
 
 

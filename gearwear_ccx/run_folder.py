@@ -153,19 +153,11 @@ def _body_from(saved: dict, role: str) -> BodyWear:
                     remeshes=int(saved[f"{role}/remeshes"]), **per_chain)
 
 
-# Settings added after run folders were written with the version before: at these values
-# they are left out of the fingerprint, so that such a folder still resumes.
-_LATER_SETTINGS = {("wear", "linear_solver"): "spooles"}
-
-
 def run_fingerprint(case: Case, cycle_increment: int | dict | None) -> str:
     """Hash of everything that decides a run's results (the case and dN, or the adaptive
     settings), for --resume."""
     data = asdict(replace(case, source=None))
     del data["mesh"]["max_elements"]  # a guard, not a setting of the results
-    for (table, key), value in _LATER_SETTINGS.items():
-        if data[table][key] == value:
-            del data[table][key]
     text = json.dumps({"case": data, "dN": cycle_increment}, sort_keys=True, default=str)
     return hashlib.sha256(text.encode()).hexdigest()
 

@@ -60,12 +60,6 @@ _FATAL_MARKERS = ("nonpositive jacobian",)
 # that recover from such a singular iteration find contact again in the next iteration.
 CONTACT_LOST_ITERATIONS = 3
 _CONTACT_SPRINGS = re.compile(r"Number of contact spring elements\s*=\s*(\d+)")
-# Conjugate-gradient iterations of one linear solve (ccx's iterative solvers print one line
-# each) past which the system is taken as singular: a seed position's solves take 50-100;
-# the singular load step of a deep-worn position ran 2 million in 4 minutes without
-# converging (ccx 2.20 has no limit of its own) where SPOOLES fails in the first iteration.
-STALLED_SOLVE_ITERATIONS = 20_000
-_CG_ITERATION = re.compile(r"^\s*iteration=\s*(\d+),")
 _JOB_NAME = re.compile(r"[A-Za-z0-9_][A-Za-z0-9_.+-]*")
 _VERSION = re.compile(r"Version\s+(\d+(?:\.\d+)+)")
 
@@ -86,7 +80,7 @@ class ContactLoss:
     seen_contact: bool = False
     zero_in_a_row: int = 0
 
-    def fired(self, line: str) -> bool:
+    def lost(self, line: str) -> bool:
         match = _CONTACT_SPRINGS.search(line)
         if match is None:
             return False
@@ -95,25 +89,6 @@ class ContactLoss:
         elif self.seen_contact:
             self.zero_in_a_row += 1
         return self.zero_in_a_row >= CONTACT_LOST_ITERATIONS
-
-    def why(self) -> str:
-        return (f"{CONTACT_LOST_ITERATIONS} iterations in a row found no contact element after "
-                "contact had been found (the system is singular, a body free to move)")
-
-
-@dataclass
-class StalledSolve:
-    """Watches an iterative linear solve (``SOLVER=ITERATIVE CHOLESKY``) that does not
-    converge: more than STALLED_SOLVE_ITERATIONS conjugate-gradient iterations in one."""
-
-    def fired(self, line: str) -> bool:
-        match = _CG_ITERATION.match(line)
-        return match is not None and int(match.group(1)) > STALLED_SOLVE_ITERATIONS
-
-    def why(self) -> str:
-        return (f"one linear solve took more than {STALLED_SOLVE_ITERATIONS:,} iterations of "
-                "the iterative solver without converging (the system is singular, a body "
-                "free to move)")
 
 
 @dataclass(frozen=True)
@@ -343,14 +318,13 @@ def _start_ccx(command: list[str], workdir: Path, env: dict[str, str], what: str
 
 def _stream_output(proc: subprocess.Popen, log_path: Path,
                    on_line: Callable[[str], None] | None, timeout_s: float | None,
-                   watchers: tuple[ContactLoss | StalledSolve, ...] = ()
-                   ) -> tuple[int, list[str], bool, str]:
+                   contact: ContactLoss | None = None) -> tuple[int, list[str], bool, bool]:
     """Copy the running ccx's output to ``log_path`` and ``on_line`` until it exits, killing
-    it after ``timeout_s`` or when one of ``watchers`` sees the run doomed; (exit status,
-    output lines, whether it was killed for time, why a watcher stopped it or "").
+    it after ``timeout_s`` (or when ``contact`` sees the contact lost for good); (exit
+    status, output lines, whether it was killed for time, whether for a lost contact).
     The process never outlives this call, even when ``on_line`` raises."""
     lines: list[str] = []
-    doomed = ""
+    contact_lost = False
     timed_out = threading.Event()
 
     def _kill() -> None:
@@ -369,9 +343,8 @@ def _stream_output(proc: subprocess.Popen, log_path: Path,
                 lines.append(line)
                 if on_line is not None:
                     on_line(line)
-                fired = next((w for w in watchers if w.fired(line)), None)
-                if fired is not None:
-                    doomed = fired.why()
+                if contact is not None and contact.lost(line):
+                    contact_lost = True
                     proc.kill()
                     break
         returncode = proc.wait()
@@ -383,7 +356,7 @@ def _stream_output(proc: subprocess.Popen, log_path: Path,
             proc.wait()
         if proc.stdout is not None:
             proc.stdout.close()
-    return returncode, lines, timed_out.is_set(), doomed
+    return returncode, lines, timed_out.is_set(), contact_lost
 
 
 def run_ccx(
@@ -407,8 +380,7 @@ def run_ccx(
     workaround). ``threads`` goes to ``OMP_NUM_THREADS`` and ``CCX_NPROC_EQUATION_SOLVER`` in a
     copy of ``environ`` (default: the current environment, which is not modified).
     ``stop_when_contact_lost``: stop ccx once its contact is lost for good (ContactLoss),
-    with SolverDivergence at once instead of after the minute of cut-backs that fail anyway;
-    an iterative linear solve that does not converge (StalledSolve) is always stopped so.
+    with SolverDivergence at once instead of after the minute of cut-backs that fail anyway.
 
     Raises SolverError naming ``step_name`` and the deck, quoting ccx's ``*ERROR`` lines, when
     ccx exits non-zero, reports a nonpositive Jacobian, or never prints ``Job finished``;
@@ -433,9 +405,8 @@ def run_ccx(
     start = time.monotonic()
     proc = _start_ccx(command, workdir, env, f"cannot start ccx at {exe} for step "
                       f"{step_name!r} of {deck}")
-    watchers = (StalledSolve(), ContactLoss()) if stop_when_contact_lost else (StalledSolve(),)
-    returncode, lines, timed_out, doomed = _stream_output(proc, log_path, on_line, timeout_s,
-                                                          watchers)
+    returncode, lines, timed_out, contact_lost = _stream_output(
+        proc, log_path, on_line, timeout_s, ContactLoss() if stop_when_contact_lost else None)
     wall_s = time.monotonic() - start
 
     if timed_out:
@@ -445,10 +416,12 @@ def run_ccx(
             f"stopped; the log is {log_path}. Allow a longer timeout, or check the log for "
             "repeated cutbacks and use smaller increments."
         )
-    if doomed:
+    if contact_lost:
         raise SolverDivergence(
-            f"ccx was stopped in step {step_name!r} of {deck}: {doomed}; the log is "
-            f"{log_path}. Start the contact step further into mesh (a larger start angle)."
+            f"ccx was stopped in step {step_name!r} of {deck}: {CONTACT_LOST_ITERATIONS} "
+            "iterations in a row found no contact element after contact had been found (the "
+            f"system is singular, a body free to move); the log is {log_path}. Start the "
+            "contact step further into mesh (a larger start angle)."
         )
     analyse_log(lines, returncode, step_name, deck)
     if not frd_path.is_file():

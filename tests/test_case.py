@@ -46,13 +46,6 @@ def test_builtin_material_overridden_in_part():
     assert c.pinion_material.youngs_modulus_MPa == BUILTIN_MATERIALS["POM"].youngs_modulus_MPa
 
 
-def test_linear_solver_read_from_wear_table():
-    data = _seed_data()
-    assert parse_case(data).wear.linear_solver == "spooles"
-    data["wear"] = {"linear_solver": "iterative cholesky"}
-    assert parse_case(data).wear.linear_solver == "iterative cholesky"
-
-
 def test_rack_override():
     data = _seed_data()
     data["rack"] = {"dedendum_coefficient": 1.4, "root_radius_coefficient": 0.3}
@@ -103,8 +96,6 @@ BAD = [
     (("wear",), {"friction_coefficient": -0.1}, r"wear\.friction_coefficient must be "
      r">= 0, got -0\.1"),
     (("wear",), {"smoothing": "gauss"}, r"wear\.smoothing must be one of"),
-    # PARDISO and PaStiX are not linked into Debian's ccx 2.20 (it says so and stops)
-    (("wear",), {"linear_solver": "pardiso"}, r"wear\.linear_solver must be one of"),
 ]
 
 

@@ -168,18 +168,3 @@ def test_position_deck_contact_change_fraction_only_when_set():
     at = lines.index("*CONTROLS, PARAMETERS=CONTACT")
     assert lines[at + 1] == "0.02"
     assert lines.index("*STEP, INC=100") > at  # model data, before the first step
-
-
-def test_position_deck_linear_solver_names_ccx_solver_in_both_steps():
-    """[wear] linear_solver = "iterative cholesky" puts SOLVER=ITERATIVE CHOLESKY on both
-    *STATIC lines; the default (SPOOLES) leaves the golden deck's plain *STATIC."""
-    from dataclasses import replace
-
-    from gearwear_ccx.deck import render_position_deck
-
-    plain = render_position_deck(_position_spec(True)).splitlines()
-    assert plain.count("*STATIC") == 2
-    lines = render_position_deck(replace(_position_spec(True),
-                                         linear_solver="iterative cholesky")).splitlines()
-    assert lines.count("*STATIC, SOLVER=ITERATIVE CHOLESKY") == 2
-    assert "*STATIC" not in lines

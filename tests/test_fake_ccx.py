@@ -95,14 +95,14 @@ def test_contact_loss_counts_only_zero_iterations_after_contact():
     def lost_after(counts: list[int]) -> int | None:
         watch = ContactLoss()
         for k, n in enumerate(counts, start=1):
-            if watch.fired(f" Number of contact spring elements={n}"):
+            if watch.lost(f" Number of contact spring elements={n}"):
                 return k
         return None
 
     assert lost_after([0, 0, 0, 0, 2103, 982, 0, 6097, 3914, 937]) is None
     assert lost_after([0, 2335, 803, 803, 0, 0, 0, 0, 0]) == 7
     assert lost_after([0, 2335, 0, 0, 12, 0, 0, 0]) == 8
-    assert not ContactLoss().fired(" largest increment of disp= 5.778903e+12")
+    assert not ContactLoss().lost(" largest increment of disp= 5.778903e+12")
 
 
 @pytest.mark.ccx

@@ -92,23 +92,3 @@ def test_paths_with_spaces_and_non_ascii(tmp_path):
     assert res.returncode == 0, res.stderr
     prof = pd.read_csv(out / "dN_100000" / "wear.csv")
     assert prof["wear_mm"].max() > 0.0
-
-
-def test_a_setting_added_later_keeps_older_run_folders_resumable(seed_case):
-    """[wear] linear_solver came after run folders were written without it: at its default
-    it is left out of the fingerprint (a folder of the version before resumes), any other
-    value makes a different run."""
-    import hashlib
-    import json
-    from dataclasses import asdict, replace
-
-    from gearwear_ccx.run_folder import run_fingerprint
-
-    data = asdict(replace(seed_case, source=None))
-    del data["mesh"]["max_elements"], data["wear"]["linear_solver"]
-    before = hashlib.sha256(json.dumps({"case": data, "dN": 100_000}, sort_keys=True,
-                                       default=str).encode()).hexdigest()
-    assert run_fingerprint(seed_case, 100_000) == before
-    iterative = replace(seed_case, wear=replace(seed_case.wear,
-                                                linear_solver="iterative cholesky"))
-    assert run_fingerprint(iterative, 100_000) != before
