@@ -50,8 +50,7 @@ class Item:
     mesh: dict = field(default_factory=dict)
 
 
-F05 = {"contact_change_fraction": 0.05}
-IC = {"linear_solver": "iterative cholesky"}  # the first candidate, where most levers were tried
+F05 = {"contact_change_fraction": 0.05}  # the first candidate, where most levers were tried
 ITEMS = [
     Item("old_model2", "old default (before round 3)", "old"),
     # measured at 4519e55, whose default this was; a run today measures this checkout's
@@ -72,17 +71,9 @@ ITEMS = [
     # measured after the revert: the fraction on the landed start angles (1.2 margin)
     Item("new_delcon_0.02_landed_start", "contact change fraction 0.02 alone, on the landed "
          "start angles (after the revert)", "new", wear={"contact_change_fraction": 0.02}),
-    # ccx's iterative Cholesky solver (one seed position: step 1 in 7 iterations instead of
-    # 9, the same angle to 7 digits, 0.85x the CPU time), alone and on the smaller model
-    Item("new_iterative_cholesky", "this checkout's default, ccx's iterative Cholesky "
-         "solver", "new", wear=IC),
-    Item("new_band_1.0_fine_0.2_ic", "positions 1.0 half-width apart, the 0.2 mm fine "
-         "layer, iterative Cholesky", "new", wear={**IC, "band_step_fraction": 1.0},
-         mesh={"fine_depth_mm": 0.2, "grading": 1.0}),
-    Item("new_band_1.0_fine_0.2_ic_delcon_0.02", "positions 1.0 half-width apart, the "
-         "0.2 mm fine layer, iterative Cholesky, contact change fraction 0.02", "new",
-         wear={**IC, "band_step_fraction": 1.0, "contact_change_fraction": 0.02},
-         mesh={"fine_depth_mm": 0.2, "grading": 1.0}),
+    # the batch of 2026-12-16 also measured ccx's iterative Cholesky solver (items
+    # new_iterative_cholesky, new_band_1.0_fine_0.2_ic*: [wear] linear_solver of commit
+    # 93ea888, dropped after it as slower; RESULTS.md)
     Item("old_model1", "old default, Model 1", "old", dn="N"),
     Item("new_model1", "new start angles, fraction 0.05, Model 1", "new", dn="N", wear=F05),
 ]
