@@ -8,8 +8,9 @@ The earlier commit is checked out with `git worktree add` into a temporary folde
 run from there (PYTHONPATH), this checkout likewise: both sides run the same way, one
 after the other, in their own processes (`python -m gearwear_ccx.cli run`, --jobs 2).
 Results go to benchmarks/speed_round3.json (the whole set is re-measured on each run, so
-that every ratio is of two back-to-back runs; --only adds rows to it, marked as a later
-run) and the round-3 section of benchmarks/RESULTS.md. The stored rows were measured at
+that every ratio is of two back-to-back runs; an --only run is kept beside it as a batch of
+its own, with its own table, its rows against the batch's old_model2: put old_model2 in
+it) and the round-3 section of benchmarks/RESULTS.md. The stored rows were measured at
 commit 4519e55, whose start angles were later reverted (RESULTS.md says why); a new run
 measures whatever this checkout is.
 """
