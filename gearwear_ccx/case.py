@@ -90,8 +90,9 @@ class WearSettings:
     rigid_master: str = "auto"  # "auto": rigid if E_gear >= 20 E_pinion; "yes" / "no"
     contact_stiffness_N_per_mm3: float = 1.0e5  # linear pressure-overclosure slope (seed)
     # a position's contact counts as converged once fewer than this share of its contact
-    # elements change in a Newton iteration (ccx's delcon); None: ccx's own default
-    contact_change_fraction: float | None = None
+    # elements change in a Newton iteration (ccx's delcon; ccx's own default is 0.001):
+    # 0.02 takes 0.84 of ccx's Newton iterations at the same error (RESULTS.md, round 3)
+    contact_change_fraction: float | None = 0.02
     rigid_modulus_ratio: float = 20.0
     friction_coefficient: float = 0.0  # Coulomb mu, in the normal load (see positions.py)
     min_element_quality: float = 0.05  # stop when the worn mesh's scaled Jacobian drops below
@@ -297,7 +298,7 @@ SCHEMA: dict[str, dict[str, tuple[Checker, Any]]] = {
         "quadrature": (_string(("transport", "prepomax")), None),  # None: by engine
         "rigid_master": (_rigid, "auto"),
         "contact_stiffness_N_per_mm3": (_number(0.0, lo_open=True, unit="N/mm^3"), 1.0e5),
-        "contact_change_fraction": (_number(0.0, 0.5, lo_open=True), None),
+        "contact_change_fraction": (_number(0.0, 0.5, lo_open=True), 0.02),
         "rigid_modulus_ratio": (_number(1.0), 20.0),
         "friction_coefficient": (_number(0.0, 1.0), 0.0),
         "min_element_quality": (_number(0.0, 1.0), 0.05),

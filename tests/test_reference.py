@@ -85,9 +85,10 @@ def test_default_model2_against_the_reference(seed, reference, tmp_path):
 
 
 # The issue-4 target is 2 % in the band; measured for the default (contact mesh 0.045 mm,
-# scripts/run-seed.sh, 2026-12-15): 1.20 % in the band, 3.37 % largest deviation, 3.69 %
-# at the root, 0.37 % at the pitch point (round 2, before the re-meshing round's mesh
-# changes: 1.05, 2.88, 3.06 %). The seed's 0.05 mm mesh gives 2.16 % and fails the first.
+# contact change fraction 0.02; benchmarks/speed_round3.py, 2026-12-17): 1.19 % in the
+# band, 3.38 % largest deviation, 3.63 % at the root, 0.39 % at the pitch point (ccx's own
+# contact convergence: 1.20, 3.37, 3.69, 0.37 %; round 2, before the re-meshing round's
+# mesh changes: 1.05, 2.88, 3.06 %). The seed's 0.05 mm mesh gives 2.16 % and fails the first.
 L2_LIMIT = 0.02
 MAX_LIMIT = 0.04
 ROOT_LIMIT = 0.04
