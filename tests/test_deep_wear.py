@@ -84,7 +84,8 @@ def test_remeshing_an_unworn_tooth_keeps_the_wear_rate(seed_passes, ccx, tmp_pat
 def test_remeshing_a_worn_tooth_against_the_bdm_mesh(seed_passes):
     """After 10^6 cycles of wear (0.12 mm, still carried by the BDM mesh) the pair
     re-meshed from its worn outline gives the next update's wear within 1.5 % of the pass
-    on the BDM mesh (measured 1.18 %: the issue's 1 % is missed). The difference is two
+    on the BDM mesh (measured 1.31 % with the contact change fraction 0.02, 1.18 % with
+    ccx's own contact convergence: the issue's 1 % is missed). The difference is two
     long waves of about 2 % of the peak in the double-contact stretches (the load split
     between the pairs), not the outline (an outline on the BDM mesh's own polyline gives
     1.33 %): the unworn tooth meshed at a 2 % larger contact size moves the rate by 1.09 %,

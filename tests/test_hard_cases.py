@@ -108,7 +108,8 @@ def test_rounded_tips_remove_the_corner_peaks(ccx, tmp_path, sharp_tips):
 def test_polymer_pair_with_an_elastic_master(ccx, tmp_path):
     summary, hist = _run("polymer-polymer", ccx, tmp_path)
     assert summary.rigid_master is False
-    assert summary.error_vs_vdi["relative_l2_band"] < 0.15  # measured 10.9 %
+    # measured 10.6 % (10.9 % with ccx's own contact convergence)
+    assert summary.error_vs_vdi["relative_l2_band"] < 0.15
     assert hist["min_scaled_jacobian"].min() > 0.1
 
 
