@@ -92,7 +92,7 @@ class WearSettings:
     # a position's contact counts as converged once fewer than this share of its contact
     # elements change in a Newton iteration (ccx's delcon; ccx's own default is 0.001):
     # 0.02 takes 0.84 of ccx's Newton iterations at the same error (RESULTS.md, round 3)
-    contact_change_fraction: float | None = 0.02
+    contact_change_fraction: float = 0.02
     rigid_modulus_ratio: float = 20.0
     friction_coefficient: float = 0.0  # Coulomb mu, in the normal load (see positions.py)
     min_element_quality: float = 0.05  # stop when the worn mesh's scaled Jacobian drops below
