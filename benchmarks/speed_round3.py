@@ -49,9 +49,14 @@ class Item:
     dn: str = "N/10"
     wear: dict = field(default_factory=dict)  # [wear] overrides appended to the case
     mesh: dict = field(default_factory=dict)
+    # a lever that is no case setting: (file, old text, new text) edits of a copy of the tree
+    edits: tuple[tuple[str, str, str], ...] = ()
+    built_ccx: bool = False  # run the ccx given by --built-ccx instead of the one on PATH
 
 
 F05 = {"contact_change_fraction": 0.05}  # the first candidate, where most levers were tried
+# the contact decks' linear quads with reduced integration (no case setting: an edit)
+CPE4R_EDIT = (("gearwear_ccx/deck.py", '"quad4": "CPE4",', '"quad4": "CPE4R",'),)
 ITEMS = [
     Item("old_model2", "old default (before round 3)", "old"),
     # measured at 4519e55, whose default this was; a run today measures this checkout's
@@ -75,6 +80,12 @@ ITEMS = [
     # the batch of 2026-12-16 also measured ccx's iterative Cholesky solver (items
     # new_iterative_cholesky, new_band_1.0_fine_0.2_ic*: [wear] linear_solver of commit
     # 93ea888, dropped after it as slower; RESULTS.md)
+    # 2026-12-17: levers outside the case settings, on this checkout's default
+    Item("new_cpe4r", "this checkout's default with linear quads of reduced integration "
+         "(CPE4R, ccx's hourglass control) in the contact decks", "new",
+         edits=CPE4R_EDIT),
+    Item("new_ccx_o3", "this checkout's default run by ccx 2.20 built from Debian's source "
+         "package with -O3 (scripts/build_ccx.sh)", "new", built_ccx=True),
     Item("old_model1", "old default, Model 1", "old", dn="N"),
     Item("new_model1", "new start angles, fraction 0.05, Model 1", "new", dn="N", wear=F05),
 ]
@@ -91,8 +102,12 @@ def case_file(item: Item, folder: Path) -> Path:
     text = (REPO / "cases" / "seed_pom_steel.toml").read_text()
     lines = text.splitlines()
     for key, value in item.mesh.items():
-        at = lines.index("[mesh]")
-        lines.insert(at + 1, f"{key} = {_toml_value(value)}")
+        line = f"{key} = {_toml_value(value)}"
+        given = [i for i, s in enumerate(lines) if s.split("=")[0].strip() == key]
+        if given:  # the seed's [mesh] sets it (global_size_mm): replace the line
+            lines[given[0]] = line
+        else:
+            lines.insert(lines.index("[mesh]") + 1, line)
     if item.wear:
         lines += ["", "[wear]"] + [f"{k} = {_toml_value(v)}" for k, v in item.wear.items()]
     path = folder / f"{item.name}.toml"
@@ -115,14 +130,35 @@ def errors(wear_csv: Path) -> dict[str, float]:
                           ref["in_band"].to_numpy())
 
 
-def run_item(item: Item, trees: dict[str, Path], out: Path) -> dict:
+def edited_tree(item: Item, tree: Path, folder: Path) -> Path:
+    """A copy of the package and its templates with the item's edits made (each old text
+    must occur exactly once, so a changed file fails loudly instead of measuring nothing)."""
+    copy = folder / "tree"
+    for part in ("gearwear_ccx", "templates"):
+        shutil.copytree(tree / part, copy / part, ignore=shutil.ignore_patterns("__pycache__"))
+    for rel, old, new in item.edits:
+        path = copy / rel
+        text = path.read_text()
+        if text.count(old) != 1:
+            raise SystemExit(f"{item.name}: {old!r} is not found exactly once in {rel}")
+        path.write_text(text.replace(old, new))
+    return copy
+
+
+def run_item(item: Item, trees: dict[str, Path], out: Path, built_ccx: Path | None = None
+             ) -> dict:
     folder = out / item.name
     shutil.rmtree(folder, ignore_errors=True)
     folder.mkdir(parents=True)
     case = case_file(item, folder)
-    env = {**os.environ, "PYTHONPATH": str(trees[item.tree])}
+    tree = edited_tree(item, trees[item.tree], folder) if item.edits else trees[item.tree]
+    env = {**os.environ, "PYTHONPATH": str(tree)}
     cmd = [sys.executable, "-m", "gearwear_ccx.cli", "run", str(case), "--out",
            str(folder / "run"), "--dN", item.dn, "--jobs", "2", "--quiet"]
+    if item.built_ccx:
+        if built_ccx is None:
+            raise SystemExit(f"{item.name} needs --built-ccx (see scripts/build_ccx.sh)")
+        cmd += ["--ccx", str(built_ccx)]
     which = "import gearwear_ccx; print(gearwear_ccx.__file__)"
     code = subprocess.run([sys.executable, "-c", which], env=env, capture_output=True,
                           text=True, cwd=folder).stdout.strip()
@@ -144,7 +180,8 @@ def run_item(item: Item, trees: dict[str, Path], out: Path) -> dict:
             **{f"err_{k}": v for k, v in errs.items()}}
 
 
-def measure(names: list[str], old_commit: str, out: Path) -> dict:
+def measure(names: list[str], old_commit: str, out: Path, built_ccx: Path | None = None
+            ) -> dict:
     trees = {"new": REPO}
     with tempfile.TemporaryDirectory(prefix="gearwear-old-") as tmp:
         old = Path(tmp) / "tree"
@@ -155,7 +192,7 @@ def measure(names: list[str], old_commit: str, out: Path) -> dict:
             rows = {}
             for name in names:
                 print(f"{name}: running", flush=True)
-                rows[name] = run_item(BY_NAME[name], trees, out)
+                rows[name] = run_item(BY_NAME[name], trees, out, built_ccx)
                 r = rows[name]
                 print(f"{name}: " + (f"{r['wall_s']:.0f} s, {r['iterations']} iterations, "
                                      f"{100 * r['err_relative_l2_band']:.2f} % L2"
@@ -254,13 +291,15 @@ def main() -> None:
     ap.add_argument("--old", default=OLD_COMMIT, help="the commit to compare with")
     ap.add_argument("--only", nargs="*", choices=list(BY_NAME), help="items to run")
     ap.add_argument("--out", type=Path, default=None, help="work folder (default: temporary)")
+    ap.add_argument("--built-ccx", type=Path, default=None,
+                    help="a ccx built from source, for the items that run it")
     ap.add_argument("--render", action="store_true", help="only rewrite RESULTS.md")
     args = ap.parse_args()
     if args.render:
         write_markdown(json.loads(RESULTS_JSON.read_text()))
         return
     out = args.out or Path(tempfile.mkdtemp(prefix="gearwear-round3-"))
-    results = measure(args.only or list(BY_NAME), args.old, out)
+    results = measure(args.only or list(BY_NAME), args.old, out, args.built_ccx)
     if args.only and RESULTS_JSON.is_file():  # a later batch: its own table and ratios
         earlier = json.loads(RESULTS_JSON.read_text())
         earlier.setdefault("later_batches", []).append(results)
