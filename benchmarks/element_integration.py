@@ -8,8 +8,9 @@ quads (CPE4, 2x2 points), with CPE4R (1 point and ccx's hourglass control, by an
 copy of the package: it is no case setting), with the body meshed at 0.4 mm instead of
 1 mm, and with quadratic quads (CPE8R, `[mesh] order = 2`) at 1 mm and 0.4 mm. The last is
 the reference: its loaded angle changed by 0.3 % from 1 mm to 0.4 mm. Each pass's wear
-profile against it in the VDI band and over the whole path (where the steel tip's corner
-makes the root's peak). Results go to benchmarks/element_integration.json and .md.
+profile against it in the VDI band and over the whole path of contact A..E (where the
+steel tip's corner makes the root's peak). Results go to
+benchmarks/element_integration.json and .md (`--render` recomputes the errors from the json).
 """
 
 from __future__ import annotations
@@ -73,7 +74,8 @@ def run_variant(item: Item, folder: Path) -> dict:
             "max_wear_mm": float(wear.loc[peak, "wear_mm"]),
             "max_wear_g_mm": float(wear.loc[peak, "g_mm"]),
             "profile": {"g_mm": wear["g_mm"].tolist(), "wear_mm": wear["wear_mm"].tolist(),
-                        "in_band": wear["in_band"].astype(bool).tolist()}}
+                        "in_band": wear["in_band"].astype(bool).tolist(),
+                        "on_path": np.isfinite(wear["vdi_wear_mm"]).tolist()}}
 
 
 def against_reference(row: dict, ref: dict) -> dict[str, float]:
@@ -84,7 +86,7 @@ def against_reference(row: dict, ref: dict) -> dict[str, float]:
     errs = profile_errors(geo, np.asarray(p["g_mm"]), np.asarray(p["wear_mm"]), rg, rw,
                           np.asarray(r["in_band"]))
     at_ref = np.interp(rg, p["g_mm"], p["wear_mm"])
-    errs["relative_l2_path"] = relative_l2(rg, at_ref, rw, np.ones(rg.size, dtype=bool))
+    errs["relative_l2_path"] = relative_l2(rg, at_ref, rw, np.asarray(r["on_path"]))
     errs["max_wear"] = row["max_wear_mm"] / ref["max_wear_mm"] - 1.0
     errs["angle"] = row["mean_angle_mrad"] / ref["mean_angle_mrad"] - 1.0
     return errs
@@ -125,10 +127,6 @@ def main() -> None:
         for item in VARIANTS:
             print(f"{item.name}: running", flush=True)
             rows.append(run_variant(item, out))
-        ref = rows[-1]
-        for row in rows:
-            if "failed" not in row and "failed" not in ref:
-                row["errors"] = against_reference(row, ref)
         commit = subprocess.run(["git", "-C", str(REPO), "rev-parse", "--short", "HEAD"],
                                 capture_output=True, text=True).stdout.strip()
         RESULTS.write_text(json.dumps(
@@ -136,6 +134,10 @@ def main() -> None:
              "machine": f"{platform.machine()}, {os.cpu_count()} cores, commit {commit}"},
             indent=2) + "\n")
     records = json.loads(RESULTS.read_text())
+    ref = records["rows"][-1]
+    for row in records["rows"]:
+        if "failed" not in row and "failed" not in ref:
+            row["errors"] = against_reference(row, ref)
     (HERE / "element_integration.md").write_text(render(records))
     print(render(records))
 

@@ -59,9 +59,9 @@ F05 = {"contact_change_fraction": 0.05}  # the first candidate, where most lever
 CPE4R_EDIT = (("gearwear_ccx/deck.py", '"quad4": "CPE4",', '"quad4": "CPE4R",'),)
 ITEMS = [
     Item("old_model2", "old default (before round 3)", "old"),
-    # measured at 4519e55, whose default this was; a run today measures this checkout's
-    Item("new_model2", "this checkout's default (at 4519e55: previous pass's angle as the "
-         "start, contact change fraction 0.02)", "new"),
+    # the first table's row measured 4519e55's default (previous pass's angle as the start,
+    # fraction 0.02), reverted since; a run today measures this checkout's default
+    Item("new_model2", "this checkout's default", "new"),
     Item("new_delcon_0.05", "new, contact change fraction 0.05", "new", wear=F05),
     Item("new_delcon_ccx", "new start angle only (ccx's contact change fraction 0.001)",
          "new", wear={"contact_change_fraction": 0.001}),
@@ -88,6 +88,7 @@ ITEMS = [
          "package with -O3 (scripts/build_ccx.sh)", "new", built_ccx=True),
     Item("old_model1", "old default, Model 1", "old", dn="N"),
     Item("new_model1", "new start angles, fraction 0.05, Model 1", "new", dn="N", wear=F05),
+    Item("new_model1_default", "this checkout's default, Model 1", "new", dn="N"),
 ]
 BY_NAME = {i.name: i for i in ITEMS}
 
@@ -244,7 +245,9 @@ def render_batch(batch: dict) -> list[str]:
              *_table(batch["rows"])]
     for name in batch["rows"]:
         if name.startswith("new_"):
-            lines += _ratio(batch["rows"], name, "old_model2")
+            model1 = batch["rows"][name].get("dN") == "N"
+            old = "old_model1" if model1 else "old_model2"
+            lines += _ratio(batch["rows"], name, old)
     return lines
 
 

@@ -1,16 +1,20 @@
 #!/usr/bin/env bash
 # Build CalculiX ccx 2.20 from Debian 12's own source package (calculix-ccx 2.20-1, the
 # same sources and patches as the apt binary) with -O3 instead of Debian's -O2, and
-# install it as DEST (default /usr/local/bin/ccx-o3). Same results as the apt ccx to the
-# digits ccx prints; about 0.85 of its CPU time per mesh position (benchmarks/RESULTS.md,
-# round 3). Needs apt-get (root or sudo) for the compilers and the libraries' headers.
+# install it as DEST (default /usr/local/bin/ccx-o3). The same results as the apt ccx to
+# the digits ccx prints, in 0.94 of its ccx time on the seed's Model 2 (benchmarks/RESULTS.md,
+# round 3: item new_ccx_o3). Needs apt-get (root or sudo) for compilers and headers.
 #
 #     bash scripts/build_ccx.sh [DEST]      then: gearwear run ... --ccx DEST
+#
+# CCX_OPT replaces -O3, e.g. CCX_OPT="-O2 -g -fno-omit-frame-pointer" for a ccx that
+# `perf record -g` can resolve into ccx's own routines (Debian's binary is stripped).
 #
 # Portable: no -march=native, so a binary built in a Docker image runs on any x86-64.
 # The source index goes to a temporary folder: the machine's apt sources are not changed.
 set -euo pipefail
 DEST=${1:-/usr/local/bin/ccx-o3}
+OPT=${CCX_OPT:--O3}
 VERSION=2.20-1
 SUDO=""; [ "$(id -u)" -ne 0 ] && SUDO="sudo"
 
@@ -32,11 +36,11 @@ apt-get "${apt_src[@]}" update -qq
 src=$(echo "$work"/calculix-ccx-*/ccx_2.20/src)
 [ -f "$src/Makefile" ] || { echo "build_ccx: no ccx sources in $work" >&2; exit 1; }
 
-# Debian's own defines (debian/rules), -O3 for C and Fortran
+# Debian's own defines (debian/rules), $OPT for C and Fortran
 echo "build_ccx: compiling (a few minutes on 2 cores)"
 make -C "$src" -j"$(nproc)" ccx_2.20 \
-  CFLAGS='-w -O3 -I/usr/include/spooles -DARCH="Linux" -DSPOOLES -DARPACK -DMATRIXSTORAGE -DUSE_MT=1' \
-  FFLAGS='-w -O3 -fallow-argument-mismatch' >"$work/build.log" 2>&1 \
+  CFLAGS="-w $OPT -I/usr/include/spooles -DARCH=\"Linux\" -DSPOOLES -DARPACK -DMATRIXSTORAGE -DUSE_MT=1" \
+  FFLAGS="-w $OPT -fallow-argument-mismatch" >"$work/build.log" 2>&1 \
   || { tail -20 "$work/build.log" >&2; exit 1; }
 $SUDO install -m 0755 "$src/ccx_2.20" "$DEST"
 echo "build_ccx: installed $DEST"
