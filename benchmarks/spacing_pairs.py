@@ -25,6 +25,7 @@ import time
 from pathlib import Path
 
 import pandas as pd
+from speed_round3 import case_text
 
 from gearwear_ccx.case import load_case
 from gearwear_ccx.geometry import pair_geometry
@@ -42,21 +43,10 @@ VARIANTS = {REFERENCE: (0.25, {}), "0.5": (0.5, {}), "0.75 (default)": (0.75, {}
             "1.0": (1.0, {}), "1.0, fine layer 0.2 mm": (1.0, FINE_0_2)}
 
 
-def case_text(source: Path, band_step: float, mesh: dict) -> str:
-    """The case with the variant's [mesh] keys put into its [mesh] table (made when it has
-    none) and a [wear] table appended (no shipped case has one)."""
-    lines = source.read_text().splitlines()
-    if mesh and "[mesh]" not in lines:
-        lines += ["", "[mesh]"]
-    for key, value in mesh.items():
-        lines.insert(lines.index("[mesh]") + 1, f"{key} = {value!r}")
-    return "\n".join([*lines, "", "[wear]", f"band_step_fraction = {band_step!r}"]) + "\n"
-
-
 def run_variant(pair: str, name: str, folder: Path) -> dict:
     band_step, mesh = VARIANTS[name]
     case = folder / f"{pair}-{band_step:g}{'-fine' if mesh else ''}.toml"
-    case.write_text(case_text(CASES / PAIRS[pair], band_step, mesh))
+    case.write_text(case_text(CASES / PAIRS[pair], mesh, {"band_step_fraction": band_step}))
     out = folder / case.stem
     cmd = [sys.executable, "-m", "gearwear_ccx.cli", "run", str(case), "--out", str(out),
            "--dN", "N", "--jobs", "2", "--quiet"]

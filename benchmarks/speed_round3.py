@@ -97,22 +97,32 @@ def _toml_value(v) -> str:
     return f'"{v}"' if isinstance(v, str) else repr(v)
 
 
-def case_file(item: Item, folder: Path) -> Path:
-    """The seed case with the item's overrides (the [mesh] keys replaced in place, a
-    [wear] table appended: the seed case has none)."""
-    text = (REPO / "cases" / "seed_pom_steel.toml").read_text()
-    lines = text.splitlines()
-    for key, value in item.mesh.items():
+def case_text(source: Path, mesh: dict, wear: dict) -> str:
+    """The case with ``mesh`` keys set in its [mesh] table (a line the case has replaced in
+    place, the table made when it has none) and a [wear] table of ``wear`` appended (no
+    shipped case has one)."""
+    lines = source.read_text().splitlines()
+    if mesh and "[mesh]" not in lines:
+        lines += ["", "[mesh]"]
+    for key, value in mesh.items():
         line = f"{key} = {_toml_value(value)}"
-        given = [i for i, s in enumerate(lines) if s.split("=")[0].strip() == key]
-        if given:  # the seed's [mesh] sets it (global_size_mm): replace the line
+        top = lines.index("[mesh]") + 1
+        end = next((i for i in range(top, len(lines)) if lines[i].startswith("[")),
+                   len(lines))
+        given = [i for i in range(top, end) if lines[i].split("=")[0].strip() == key]
+        if given:  # the seed's [mesh] sets global_size_mm
             lines[given[0]] = line
         else:
-            lines.insert(lines.index("[mesh]") + 1, line)
-    if item.wear:
-        lines += ["", "[wear]"] + [f"{k} = {_toml_value(v)}" for k, v in item.wear.items()]
+            lines.insert(top, line)
+    if wear:
+        lines += ["", "[wear]"] + [f"{k} = {_toml_value(v)}" for k, v in wear.items()]
+    return "\n".join(lines) + "\n"
+
+
+def case_file(item: Item, folder: Path) -> Path:
+    """The seed case with the item's [mesh] and [wear] overrides, written into ``folder``."""
     path = folder / f"{item.name}.toml"
-    path.write_text("\n".join(lines) + "\n")
+    path.write_text(case_text(REPO / "cases" / "seed_pom_steel.toml", item.mesh, item.wear))
     return path
 
 
