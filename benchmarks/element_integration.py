@@ -19,6 +19,7 @@ import argparse
 import json
 import os
 import platform
+import shutil
 import subprocess
 import sys
 import tempfile
@@ -50,6 +51,7 @@ REFERENCE = VARIANTS[-1].name
 
 def run_variant(item: Item, folder: Path) -> dict:
     work = folder / item.name.replace(" ", "_").replace(",", "")
+    shutil.rmtree(work, ignore_errors=True)  # a second run into the same --out starts afresh
     work.mkdir(parents=True)
     case = case_file(item, work)
     tree = edited_tree(item, REPO, work) if item.edits else REPO
