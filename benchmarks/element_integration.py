@@ -21,14 +21,13 @@ import os
 import platform
 import shutil
 import subprocess
-import sys
 import tempfile
 import time
 from pathlib import Path
 
 import numpy as np
 import pandas as pd
-from speed_round3 import CPE4R_EDIT, REPO, Item, case_file, edited_tree
+from speed_round3 import CPE4R_EDIT, REPO, Item, case_file, edited_tree, run_gearwear
 
 from gearwear_ccx.case import load_case
 from gearwear_ccx.geometry import pair_geometry
@@ -55,20 +54,16 @@ def run_variant(item: Item, folder: Path) -> dict:
     work.mkdir(parents=True)
     case = case_file(item, work)
     tree = edited_tree(item, REPO, work) if item.edits else REPO
-    cmd = [sys.executable, "-m", "gearwear_ccx.cli", "run", str(case), "--out",
-           str(work / "run"), "--dN", item.dn, "--jobs", "2", "--quiet", "--allow-large"]
-    t0 = time.perf_counter()
-    proc = subprocess.run(cmd, capture_output=True, text=True, cwd=work,
-                          env={**os.environ, "PYTHONPATH": str(tree)})
-    wall = time.perf_counter() - t0
-    if proc.returncode != 0:
-        return {"name": item.name, "failed": proc.stderr.strip().splitlines()[-1:]}
-    run = next(p for p in (work / "run").iterdir() if p.is_dir())
+    result = run_gearwear(case, work / "run", item.dn, work,
+                          {**os.environ, "PYTHONPATH": str(tree)}, ["--allow-large"])
+    if result.run is None:
+        return {"name": item.name, "failed": result.stderr.strip().splitlines()[-1:]}
+    run = result.run
     hist = pd.read_csv(run / "history.csv").iloc[0]
     wear = pd.read_csv(run / "wear.csv")
     wear = wear[wear["chain"] == 0].sort_values("g_mm")
     peak = wear["wear_mm"].idxmax()
-    return {"name": item.name, "lever": item.lever, "wall_s": wall,
+    return {"name": item.name, "lever": item.lever, "wall_s": result.wall_s,
             "ccx_s": float(hist["ccx_wall_s"]), "iterations": int(hist["iterations"]),
             "mean_angle_mrad": float(hist["mean_angle_mrad"]),
             "tooth_deflection_mm": float(hist["tooth_deflection_mm"]),

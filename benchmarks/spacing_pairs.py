@@ -18,14 +18,12 @@ import argparse
 import json
 import os
 import platform
-import subprocess
-import sys
 import tempfile
 import time
 from pathlib import Path
 
 import pandas as pd
-from speed_round3 import case_text
+from speed_round3 import case_text, run_gearwear
 
 from gearwear_ccx.case import load_case
 from gearwear_ccx.geometry import pair_geometry
@@ -47,17 +45,12 @@ def run_variant(pair: str, name: str, folder: Path) -> dict:
     band_step, mesh = VARIANTS[name]
     case = folder / f"{pair}-{band_step:g}{'-fine' if mesh else ''}.toml"
     case.write_text(case_text(CASES / PAIRS[pair], mesh, {"band_step_fraction": band_step}))
-    out = folder / case.stem
-    cmd = [sys.executable, "-m", "gearwear_ccx.cli", "run", str(case), "--out", str(out),
-           "--dN", "N", "--jobs", "2", "--quiet"]
-    t0 = time.perf_counter()
-    proc = subprocess.run(cmd, capture_output=True, text=True, cwd=folder)
-    wall = time.perf_counter() - t0
-    if proc.returncode != 0:
-        return {"failed": proc.stderr.strip().splitlines()[-1:]}
-    run = next(p for p in out.iterdir() if p.is_dir())
+    result = run_gearwear(case, folder / case.stem, "N", folder)
+    if result.run is None:
+        return {"failed": result.stderr.strip().splitlines()[-1:]}
+    run = result.run
     hist = pd.read_csv(run / "history.csv")
-    return {"wall_s": wall, "ccx_runs": int(hist["ccx_runs"].sum()),
+    return {"wall_s": result.wall_s, "ccx_runs": int(hist["ccx_runs"].sum()),
             "positions": int(hist["positions"].iloc[0]), "wear_csv": str(run / "wear.csv")}
 
 

@@ -26,6 +26,7 @@ import subprocess
 import sys
 import tempfile
 import time
+from collections.abc import Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
 
@@ -156,6 +157,28 @@ def edited_tree(item: Item, tree: Path, folder: Path) -> Path:
     return copy
 
 
+@dataclass(frozen=True)
+class GearwearRun:
+    wall_s: float
+    run: Path | None  # the run's one cycle-increment folder; None when gearwear failed
+    stderr: str
+
+
+def run_gearwear(case: Path, out: Path, dn: str, cwd: Path, env: dict | None = None,
+                 extra: Sequence[str] = ()) -> GearwearRun:
+    """`python -m gearwear_ccx.cli run CASE --out OUT --dN DN --jobs 2 --quiet`, timed.
+    ``cwd`` is the work folder: python -m puts it ahead of PYTHONPATH, so it must not be
+    a checkout."""
+    cmd = [sys.executable, "-m", "gearwear_ccx.cli", "run", str(case), "--out", str(out),
+           "--dN", dn, "--jobs", "2", "--quiet", *extra]
+    t0 = time.perf_counter()
+    proc = subprocess.run(cmd, env=env, capture_output=True, text=True, cwd=cwd)
+    wall = time.perf_counter() - t0
+    if proc.returncode != 0:
+        return GearwearRun(wall, None, proc.stderr)
+    return GearwearRun(wall, next(p for p in out.iterdir() if p.is_dir()), proc.stderr)
+
+
 def run_item(item: Item, trees: dict[str, Path], out: Path, built_ccx: Path | None = None
              ) -> dict:
     folder = out / item.name
@@ -164,27 +187,23 @@ def run_item(item: Item, trees: dict[str, Path], out: Path, built_ccx: Path | No
     case = case_file(item, folder)
     tree = edited_tree(item, trees[item.tree], folder) if item.edits else trees[item.tree]
     env = {**os.environ, "PYTHONPATH": str(tree)}
-    cmd = [sys.executable, "-m", "gearwear_ccx.cli", "run", str(case), "--out",
-           str(folder / "run"), "--dN", item.dn, "--jobs", "2", "--quiet"]
+    extra: list[str] = []
     if item.built_ccx:
         if built_ccx is None:
             raise SystemExit(f"{item.name} needs --built-ccx (see scripts/build_ccx.sh)")
-        cmd += ["--ccx", str(built_ccx)]
+        extra = ["--ccx", str(built_ccx)]
     which = "import gearwear_ccx; print(gearwear_ccx.__file__)"
     code = subprocess.run([sys.executable, "-c", which], env=env, capture_output=True,
                           text=True, cwd=folder).stdout.strip()
-    t0 = time.perf_counter()
-    # cwd: the run folder (python -m puts the working directory ahead of PYTHONPATH)
-    proc = subprocess.run(cmd, env=env, capture_output=True, text=True, cwd=folder)
-    wall = time.perf_counter() - t0
-    if proc.returncode != 0:
-        return {"name": item.name, "lever": item.lever, "failed": proc.stderr[-500:]}
-    run = next(p for p in (folder / "run").iterdir() if p.is_dir())
+    result = run_gearwear(case, folder / "run", item.dn, folder, env, extra)
+    if result.run is None:
+        return {"name": item.name, "lever": item.lever, "failed": result.stderr[-500:]}
+    run = result.run
     hist = pd.read_csv(run / "history.csv")
     errs = errors(run / "wear.csv")
     return {"name": item.name, "lever": item.lever, "tree": item.tree, "code": code,
             "dN": item.dn,
-            "wall_s": wall, "ccx_s": float(hist["ccx_wall_s"].sum()),
+            "wall_s": result.wall_s, "ccx_s": float(hist["ccx_wall_s"].sum()),
             "ccx_runs": int(hist["ccx_runs"].sum()),
             "iterations": int(hist["iterations"].sum()), "updates": len(hist),
             "error_vs_vdi": float(hist["error_vs_vdi"].iloc[-1]),
