@@ -24,7 +24,8 @@ HERE = Path(__file__).resolve().parent
 
 def measure(torque_Nm: float) -> dict:
     from gearwear_ccx.case import load_case
-    from gearwear_ccx.contact_pass import PassSettings, solve_pass
+    from gearwear_ccx.engines import PassSettings
+    from gearwear_ccx.engines.positions_ccx import solve_pass
     from gearwear_ccx.errors import GearwearError
     from gearwear_ccx.positions import pass_positions
     from gearwear_ccx.scene import build_scene

@@ -19,7 +19,8 @@ import numpy as np
 
 from gearwear_ccx.bdm import bdm_scipy, min_scaled_jacobian, move_mesh
 from gearwear_ccx.case import load_case
-from gearwear_ccx.contact_pass import PassSettings, solve_pass
+from gearwear_ccx.engines import PassSettings
+from gearwear_ccx.engines.positions_ccx import solve_pass
 from gearwear_ccx.errors import MeshError
 from gearwear_ccx.flank_wear import chain_nodes_xy
 from gearwear_ccx.positions import pass_positions

@@ -26,7 +26,9 @@ sys.path.insert(0, str(HERE.parent / "tests"))
 from hard_cases import HARD_CASES  # noqa: E402
 
 from gearwear_ccx.case import Material, load_case  # noqa: E402
-from gearwear_ccx.contact_pass import PassSettings, pass_fields, solve_pass  # noqa: E402
+from gearwear_ccx.engines import PassSettings  # noqa: E402
+from gearwear_ccx.engines.fields import pass_fields  # noqa: E402
+from gearwear_ccx.engines.positions_ccx import solve_pass  # noqa: E402
 from gearwear_ccx.positions import friction_load_factor, pass_positions  # noqa: E402
 from gearwear_ccx.scene import build_scene  # noqa: E402
 from gearwear_ccx.solver import find_ccx  # noqa: E402

@@ -27,7 +27,8 @@ from pathlib import Path
 import numpy as np
 
 from gearwear_ccx.case import load_case
-from gearwear_ccx.contact_pass import PassSettings, solve_pass
+from gearwear_ccx.engines import PassSettings
+from gearwear_ccx.engines.positions_ccx import solve_pass
 from gearwear_ccx.flank_wear import WearRate
 from gearwear_ccx.mesh import mesh_pair
 from gearwear_ccx.positions import pass_positions

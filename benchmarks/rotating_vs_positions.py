@@ -33,10 +33,10 @@ import numpy as np
 import pandas as pd
 
 from gearwear_ccx.case import Case, load_case
+from gearwear_ccx.engines.rotating_ccx import PassSpan, read_increments
 from gearwear_ccx.positions import friction_load_factor
 from gearwear_ccx.profiles import profile_errors, relative_l2
 from gearwear_ccx.results import read_contact_statistics, read_frd
-from gearwear_ccx.rotating_pass import PassSpan, read_increments
 from gearwear_ccx.scene import Scene, build_scene
 from gearwear_ccx.solver import find_ccx
 from gearwear_ccx.wear_loop import RunOptions, run_wear

@@ -129,7 +129,8 @@ def run_meshes() -> dict:
 
 def probe(name: str, size: float, extra: dict) -> dict:
     """One position near C, solved by ccx in this process's only child ccx run."""
-    from gearwear_ccx.contact_pass import PassSettings, solve_pass
+    from gearwear_ccx.engines import PassSettings
+    from gearwear_ccx.engines.positions_ccx import solve_pass
     from gearwear_ccx.positions import pass_positions
     from gearwear_ccx.scene import build_scene
     from gearwear_ccx.sizing import estimate_size

@@ -180,7 +180,8 @@ def run_point(point: Point, out: Path) -> dict:
 
 def linear_solvers(out: Path) -> list[dict]:
     """One contact position at the pitch point with each *STATIC, SOLVER= of ccx."""
-    from gearwear_ccx.contact_pass import PassSettings, solve_pass
+    from gearwear_ccx.engines import PassSettings
+    from gearwear_ccx.engines.positions_ccx import solve_pass
     from gearwear_ccx.errors import GearwearError
     from gearwear_ccx.positions import pass_positions
     from gearwear_ccx.results import read_frd

@@ -4,7 +4,7 @@
 
 1. The gear flank's pressure two ways at single-contact positions of the POM/PA66 pair:
    the pinion's contact pressure projected onto the gear flank (what the wear loop
-   uses, contact_pass.gear_pass_fields) against ccx's own CPRESS with the roles swapped
+   uses, engines.fields.gear_pass_fields) against ccx's own CPRESS with the roles swapped
    (the gear's contact surface as the slave, the pinion's as the master), in one deck
    each: relative L2 over the band and the peak, and the contact force of each.
 2. The POM/PA66 pair's Model 1 and Model 2, each flank against its VDI 2736 profile.
@@ -32,7 +32,9 @@ RESULTS = HERE / "two_body.json"
 def gear_pressure(out: Path) -> dict:
     """Projection against a swapped contact pair at three positions."""
     from gearwear_ccx.case import load_case
-    from gearwear_ccx.contact_pass import PassSettings, gear_pass_fields, pass_fields, solve_pass
+    from gearwear_ccx.engines import PassSettings
+    from gearwear_ccx.engines.fields import gear_pass_fields, pass_fields
+    from gearwear_ccx.engines.positions_ccx import solve_pass
     from gearwear_ccx.positions import pass_positions
     from gearwear_ccx.profiles import relative_l2
     from gearwear_ccx.results import read_frd

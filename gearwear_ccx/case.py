@@ -243,13 +243,14 @@ def _helix(v: Any) -> float:
 
 
 _REQUIRED = object()
-ENGINES = ("positions", "rotating")
+ENGINES = ("positions", "rotating", "condensed")
 # fewer increments than this put a band node's whole contact into one or two increments
 # (10 gave a 24,000 MPa spike and 58 % off VDI 2736 on the seed case)
 MIN_ROTATING_INCREMENTS = 10
 # the quadrature of each engine when the case does not choose: the transport rule for
 # positions a half-width apart, PrePoMax's (the seed's) for the rotating increments
-DEFAULT_QUADRATURE = {"positions": "transport", "rotating": "prepomax"}
+DEFAULT_QUADRATURE = {"positions": "transport", "rotating": "prepomax",
+                      "condensed": "transport"}
 
 SCHEMA: dict[str, dict[str, tuple[Checker, Any]]] = {
     "pair": {
@@ -493,8 +494,14 @@ def parse_case(data: Mapping[str, Any], where: str = "case") -> Case:
 
 
 def check_engine(case: Case, where: str = "case") -> None:
-    """Refuse what the rotating engine does not model (yet): it turns a rigid gear through
-    the mesh in plane strain, with a master surface of the gear's flanks only."""
+    """Refuse what an engine does not model: the condensed one solves plane strain only;
+    the rotating one turns a rigid gear through the mesh in plane strain, with a master
+    surface of the gear's flanks only."""
+    if case.wear.engine == "condensed" and case.mesh.slab_thickness_mm > 0.0:
+        raise _fail(where, "wear.engine", "= \"condensed\" is set together with "
+                    "mesh.slab_thickness_mm: the condensed engine solves in plane strain only "
+                    "(the slab is the same plane-strain problem); remove the slab or use "
+                    "engine = \"positions\"")
     if case.wear.engine != "rotating":
         return
     why = None

@@ -194,8 +194,9 @@ def write_mesh_inp(pair_mesh: PairMesh, case_name: str, path: str | Path) -> Pat
 
 
 __all__ = ["PLANE_STRAIN_TYPES", "SLAB_TYPES", "PositionDeck", "RotatingDeck", "Slab",
-           "render_gear_meshes", "render_mesh", "render_position_deck", "render_rotating_deck",
-           "slab_for", "template_environment", "through_thickness", "write_mesh_inp"]
+           "StiffnessDeck", "driven_nodes", "render_gear_meshes", "render_mesh",
+           "render_position_deck", "render_rotating_deck", "render_stiffness_deck", "slab_for",
+           "template_environment", "through_thickness", "write_mesh_inp"]
 
 
 
@@ -335,3 +336,49 @@ def render_rotating_deck(spec: RotatingDeck) -> str:
         initial_angle_rad=spec.initial_angle_rad, torque_Nmm_per_mm=spec.torque_Nmm_per_mm,
         increment=spec.increment, max_increments=spec.max_increments,
     )
+
+
+def driven_nodes(mesh: GearMesh, coordinates: np.ndarray | None = None,
+                 slab: Slab | None = None) -> list[tuple[int, float, float]]:
+    """The pinion's rim and sector-side nodes (every slab layer) with their offsets from
+    its centre at ``coordinates`` (default: the mesh's own): the nodes the rotation
+    unknown turns through the decks' linear equations."""
+    xy = mesh.coordinates if coordinates is None else coordinates
+    driven = np.unique(np.concatenate([mesh.node_sets["RIM"], mesh.node_sets["SIDES"]]))
+    source = driven
+    if slab is not None:  # every layer of the rim turns with the angle
+        driven, source = through_thickness(mesh, driven, slab)
+    d_xy = xy[np.searchsorted(mesh.node_ids, source)] - np.asarray(mesh.center)
+    return [(int(n), float(x), float(y)) for n, (x, y) in zip(driven, d_xy, strict=True)]
+
+
+@dataclass(frozen=True)
+class StiffnessDeck:
+    """What the stiffness deck of one body needs besides its mesh (stiffness.inp.j2)."""
+
+    case_name: str
+    body: str  # the mesh's set prefix: "PINION" or "GEAR"
+    mesh_file: str
+    material: Material
+    center: tuple[float, float]
+    rotation_node: int | None  # the pinion's rotation unknown; None: the body is held
+    driven_nodes: list[tuple[int, float, float]]
+    held_sets: list[str]
+    slab_thickness_mm: float = 0.0
+    # a static check instead of the matrix storage: (node, dof, force) and the angle
+    loads: list[tuple[int, int, float]] | None = None
+    angle_rad: float = 0.0
+
+
+def render_stiffness_deck(spec: StiffnessDeck) -> str:
+    """Deck that makes ccx store the body's assembled stiffness (or, with loads, solve
+    the same body statically)."""
+    return template_environment().get_template("stiffness.inp.j2").render(
+        version=__version__, case_name=spec.case_name, body=spec.body,
+        mesh_file=spec.mesh_file, center=spec.center, rotation_node=spec.rotation_node,
+        material={"name": _material_name(spec.material),
+                  "youngs_modulus_MPa": spec.material.youngs_modulus_MPa,
+                  "poisson_ratio": spec.material.poisson_ratio},
+        driven_nodes=spec.driven_nodes, held_sets=spec.held_sets,
+        slab_thickness_mm=spec.slab_thickness_mm, loads=spec.loads or [],
+        angle_rad=spec.angle_rad)

@@ -30,6 +30,11 @@ class SolverError(GearwearError):
     """CalculiX is missing, failed, or produced no usable results."""
 
 
+class ContactSolveError(SolverError):
+    """A position's contact, solved on the condensed flanks, found no contact or did not
+    converge."""
+
+
 class ResultsError(GearwearError):
     """A CalculiX result file is missing, truncated or lacks the fields asked for."""
 

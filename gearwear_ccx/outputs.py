@@ -12,9 +12,9 @@ from dataclasses import asdict
 import numpy as np
 import pandas as pd
 
+from .engines import PassCounts
 from .flank_wear import BodyWear
 from .mesh import MESHIO_TYPES
-from .pass_engine import PassCounts
 from .profiles import error_vs_vdi, flank_mean_wear, oscillation_ratios, root_g_mm, wear_at
 from .records import CycleRecord
 from .run_folder import RunFolder, RunState, atomic_write

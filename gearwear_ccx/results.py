@@ -14,6 +14,11 @@ block at a time. Layout facts used here (checked against files written by ccx 2.
   mixed widths is split at the number boundaries.
 * A ``-5`` component with IEXIST = 1 (e.g. ``ALL`` in DISP) is computed by the viewer and has
   no column in the data lines.
+
+The stiffness a ``*FREQUENCY, SOLVER=MATRIXSTORAGE`` step stores (ccx 2.20): ``JOB.sti`` holds
+the upper triangle of the assembled matrix, one ``row col value`` line per entry, 1-based,
+values with 14 digits; ``JOB.dof`` one ``node.dof`` line per row (constrained dofs gone,
+linear equations applied).
 """
 
 from __future__ import annotations
@@ -38,6 +43,7 @@ __all__ = [
     "read_dat_contact",
     "read_frd",
     "read_frd_nodes",
+    "read_matrix_storage",
 ]
 
 # What to add to the deck for each block name (the user's fix for "no such block").
@@ -616,3 +622,54 @@ def read_contact_statistics(path: str | Path) -> list[ContactStatistics]:
             force=(fm[0], fm[1], fm[2]), moment=(fm[3], fm[4], fm[5]), area=anf[0],
             normal_force=-anf[1], shear_force=anf[2]))
     return out
+
+
+@dataclass(frozen=True)
+class StoredMatrix:
+    """A matrix ccx stored with SOLVER=MATRIXSTORAGE: the full symmetric matrix and the
+    node and dof (1, 2, 3) of each row."""
+
+    matrix: object  # scipy.sparse.csc_matrix (n, n)
+    nodes: np.ndarray  # (n,) node id of each row
+    dofs: np.ndarray  # (n,) dof of each row
+
+
+def _read_numbers(path: Path, what: str) -> np.ndarray:
+    with _open_checked(path, what) as fh:
+        text = fh.read()
+    try:
+        return np.array(text.split(), dtype=float)
+    except ValueError:
+        raise ResultsError(f"{path}: not a {what} (a field is not a number); the file is "
+                           "damaged or not from ccx: rerun the export") from None
+
+
+def read_matrix_storage(sti_path: str | Path, dof_path: str | Path) -> StoredMatrix:
+    """The symmetric matrix of ``JOB.sti`` with the rows named by ``JOB.dof``; ResultsError
+    when either is missing, cut, or their sizes disagree."""
+    import scipy.sparse as sp
+
+    sti_path, dof_path = Path(sti_path), Path(dof_path)
+    with _open_checked(dof_path, "ccx .dof file") as fh:
+        names = fh.read().split()
+    try:
+        pairs = np.array([n.split(".") for n in names], dtype=np.int64).reshape(-1, 2)
+    except ValueError:
+        raise ResultsError(f"{dof_path}: rows must read node.dof; the file is damaged or not "
+                           "from ccx: rerun the export") from None
+    n = len(pairs)
+    entries = _read_numbers(sti_path, "ccx .sti file")
+    if entries.size % 3:
+        raise ResultsError(f"{sti_path}: {entries.size} numbers, not rows of three (row, "
+                           "column, value); the file is cut: rerun the export")
+    rows = entries[0::3].astype(np.int64) - 1
+    cols = entries[1::3].astype(np.int64) - 1
+    vals = entries[2::3]
+    if n == 0 or rows.size == 0 or rows.min() < 0 or max(rows.max(), cols.max()) >= n:
+        raise ResultsError(f"{sti_path}: entries outside the {n} rows of {dof_path.name}; "
+                           "the two files are not from the same export: rerun it")
+    off = rows != cols
+    matrix = sp.coo_matrix((np.concatenate([vals, vals[off]]),
+                            (np.concatenate([rows, cols[off]]),
+                             np.concatenate([cols, rows[off]]))), shape=(n, n)).tocsc()
+    return StoredMatrix(matrix, pairs[:, 0], pairs[:, 1])

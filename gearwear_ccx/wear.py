@@ -53,7 +53,7 @@ def _node_index(gm: GearMesh) -> dict[int, int]:
     return {int(n): i for i, n in enumerate(gm.node_ids)}
 
 
-def _face_nodes(gm: GearMesh, key: str) -> list[tuple[int, ...]]:
+def face_nodes(gm: GearMesh, key: str) -> list[tuple[int, ...]]:
     """Node ids along each face of surface ``key``: (a, b) or (a, mid, b)."""
     where = {int(e): (t, i) for t, ids in gm.element_ids.items() for i, e in enumerate(ids)}
     out = []
@@ -72,7 +72,7 @@ def _face_nodes(gm: GearMesh, key: str) -> list[tuple[int, ...]]:
 def surface_chains(gm: GearMesh, key: str = "CONTACT") -> list[SurfaceChain]:
     """Connected pieces of a surface (one per tooth), each ordered from the root side."""
     adjacency: dict[int, set[int]] = {}
-    for nodes in _face_nodes(gm, key):
+    for nodes in face_nodes(gm, key):
         for a, b in zip(nodes[:-1], nodes[1:], strict=True):
             adjacency.setdefault(a, set()).add(b)
             adjacency.setdefault(b, set()).add(a)

@@ -23,14 +23,13 @@ import pandas as pd
 from . import __version__
 from .case import Case
 from .cluster import dashboard_line, dask_client
-from .contact_pass import PassSettings
+from .engines import ContactEngine, PassSettings, engine_for, reference_wear_rate
 from .errors import InputError
 from .flank_wear import WearRate
 from .guards import check_stability, update_rejection
 from .increment import AdaptiveIncrement, IncrementPlan, RateMonitor
 from .mesh import PairMesh
 from .outputs import cycle_line, cycle_record, write_cycle
-from .pass_engine import ContactEngine, engine_for, reference_wear_rate
 from .profiles import band_weights, oscillation_ratios, wear_profile
 from .progress import Reporter
 from .records import CycleRecord, RunSummary

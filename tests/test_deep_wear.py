@@ -12,7 +12,8 @@ import pytest
 from _paths import CASES
 
 from gearwear_ccx.case import load_case
-from gearwear_ccx.contact_pass import PassSettings, solve_pass
+from gearwear_ccx.engines import PassSettings
+from gearwear_ccx.engines.positions_ccx import solve_pass
 from gearwear_ccx.mesh import mesh_pair
 from gearwear_ccx.positions import pass_positions
 from gearwear_ccx.profiles import band_weights, relative_l2

@@ -9,7 +9,9 @@ import pytest
 from _paths import CASES
 
 from gearwear_ccx.case import load_case
-from gearwear_ccx.contact_pass import PassSettings, pass_fields, solve_pass
+from gearwear_ccx.engines import PassSettings
+from gearwear_ccx.engines.fields import pass_fields
+from gearwear_ccx.engines.positions_ccx import solve_pass
 from gearwear_ccx.geometry import pair_geometry
 from gearwear_ccx.positions import friction_load_factor, pass_positions
 from gearwear_ccx.scene import build_scene

@@ -10,13 +10,13 @@ from _paths import CASES, DATA
 
 from gearwear_ccx.case import Material, parse_case
 from gearwear_ccx.deck import RotatingDeck, render_rotating_deck
-from gearwear_ccx.errors import InputError
-from gearwear_ccx.geometry import pair_geometry
-from gearwear_ccx.rotating_pass import (
+from gearwear_ccx.engines.rotating_ccx import (
     PassSpan,
     gear_in_pinion_frame,
     gear_motion,
 )
+from gearwear_ccx.errors import InputError
+from gearwear_ccx.geometry import pair_geometry
 
 GOLDEN = DATA / "golden"
 
@@ -187,7 +187,7 @@ def test_what_the_rotating_engine_refuses(change, message):
 def test_a_case_built_in_code_is_checked_by_the_engine():
     from dataclasses import replace
 
-    from gearwear_ccx.pass_engine import RotatingEngine, engine_for
+    from gearwear_ccx.engines import RotatingEngine, engine_for
     from gearwear_ccx.progress import Reporter
 
     seed = parse_case(_seed_data())
@@ -254,8 +254,8 @@ def test_contact_statistics_are_read(tmp_path):
 def test_progress_counts_finished_rotation_increments():
     """One event per converged increment of step 3 (total time past 2), none for the
     closing and torque steps; a cut-back increment counts when its time is reached."""
+    from gearwear_ccx.engines.rotating_ccx import _IncrementProgress
     from gearwear_ccx.progress import Reporter
-    from gearwear_ccx.rotating_pass import _IncrementProgress
 
     class Count(Reporter):
         def __init__(self):
@@ -282,7 +282,7 @@ def test_closing_angle_of_the_unworn_pair_is_zero(teeth):
     behind gear tooth 0's flank and gave -0.108 rad before such points were left out)."""
     from dataclasses import replace
 
-    from gearwear_ccx.contact_pass import Flanks, closing_angle
+    from gearwear_ccx.engines.fields import Flanks, closing_angle
     from gearwear_ccx.positions import pass_positions
     from gearwear_ccx.scene import build_scene
 

@@ -59,7 +59,8 @@ def crash_case(tmp_path_factory):
 
 # (where, fault): ccx runs of the pass, the BDM's ccx run, the outputs, the state save
 KILLS = [
-    ("during the 5th position's ccx run", "kill-in:gearwear_ccx.contact_pass.run_ccx:5:0.2"),
+    ("during the 5th position's ccx run",
+     "kill-in:gearwear_ccx.engines.positions_ccx.run_ccx:5:0.2"),
     ("during cycle 2's BDM ccx run", "kill-in:gearwear_ccx.bdm.run_ccx:2:0.1"),
     ("between wear.csv and history.csv of cycle 2",
      "kill-at:gearwear_ccx.run_folder.RunFolder.write_csv:6"),

@@ -11,7 +11,9 @@ import pytest
 from _paths import CASES
 
 from gearwear_ccx.case import Material, load_case
-from gearwear_ccx.contact_pass import PassSettings, gear_pass_fields, pass_fields, solve_pass
+from gearwear_ccx.engines import PassSettings
+from gearwear_ccx.engines.fields import gear_pass_fields, pass_fields
+from gearwear_ccx.engines.positions_ccx import solve_pass
 from gearwear_ccx.positions import pass_positions
 from gearwear_ccx.profiles import relative_l2, vdi_band_mask
 from gearwear_ccx.scene import build_scene

@@ -10,7 +10,9 @@ import pytest
 from _paths import CASES
 
 from gearwear_ccx.case import Material, load_case
-from gearwear_ccx.contact_pass import PassSettings, pass_fields, solve_pass
+from gearwear_ccx.engines import PassSettings
+from gearwear_ccx.engines.fields import pass_fields
+from gearwear_ccx.engines.positions_ccx import solve_pass
 from gearwear_ccx.positions import pass_positions
 from gearwear_ccx.profiles import relative_l2
 from gearwear_ccx.scene import build_scene

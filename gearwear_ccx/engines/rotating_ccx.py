@@ -1,5 +1,5 @@
-"""The rotating pass (``[wear] engine = "rotating"``): the seed's wear step as one ccx run
-that turns the pair through the whole mesh, A to E, in increments, with Coulomb friction.
+"""The ``rotating`` engine: the seed's wear step as one ccx run that turns the pair
+through the whole mesh, A to E, in increments, with Coulomb friction.
 
 The pass is solved in the pinion's co-rotating frame. There the elastic pinion only
 deforms (small strain: linear geometry is exact) and its rim turns by the small elastic
@@ -12,7 +12,8 @@ one linear equation per gear node dof give its exact rigid motion: no NLGEOM, an
 as they read a solved position: the slide is the geometric one (each slave node pulled
 back into the gear's frame and projected on its flank). ccx's own CSLIP is not used: it
 jumps on a node's first increment in contact and runs 7-13 % low in the recess
-(docs/method.md).
+(docs/method.md). The pressure is the equilibrium one (ccx_pressure.py): the normal part
+of the nodal contact forces, friction's tangential part left out.
 """
 
 from __future__ import annotations
@@ -24,21 +25,18 @@ from pathlib import Path
 
 import numpy as np
 
-from .contact_pass import (
-    RETRY_LADDER,
-    START_ANGLE_MARGIN,
-    Flanks,
-    PassSettings,
-    closing_angle,
-)
-from .deck import RotatingDeck, render_gear_meshes, render_rotating_deck
-from .errors import ResultsError
-from .geometry import PairGeometry
-from .positions import initial_angle_guess
-from .progress import Reporter
-from .results import ContactStatistics, read_contact_statistics, read_dat_nodes, read_frd
-from .scene import ContactModel, Scene, rotate_about
-from .solver import CcxInfo, RunResult, SolverDivergence, run_ccx
+from ..deck import RotatingDeck, render_gear_meshes, render_rotating_deck
+from ..errors import ResultsError
+from ..geometry import PairGeometry
+from ..positions import initial_angle_guess
+from ..progress import Reporter
+from ..results import ContactStatistics, read_contact_statistics, read_dat_nodes, read_frd
+from ..scene import ContactModel, PairState, Scene, rotate_about
+from ..solver import CcxInfo, RunResult, SolverDivergence, run_ccx
+from .ccx_pressure import FlankPressure
+from .fields import Flanks, closing_angle, wear_rates
+from .positions_ccx import RETRY_LADDER, START_ANGLE_MARGIN
+from .seam import PassCounts, PassOutcome, PassSettings
 
 # *FRICTION's stick slope (shear stress per mm of elastic slip) as a fraction of the
 # contact stiffness: the slip before sliding, mu p / slope, stays about 0.02 mm at the
@@ -151,6 +149,7 @@ class RotatingPassResult:
     statistics: list[ContactStatistics]  # ccx's contact force per rotation increment
     run: RunResult
     attempts: int  # ccx runs (more than 1: diverged and retried)
+    export_wall_s: float = 0.0  # the pinion's stiffness export (its equilibrium pressure)
 
     @property
     def hint(self) -> tuple[np.ndarray, np.ndarray]:
@@ -203,11 +202,12 @@ def pass_deck(scene: Scene, model: ContactModel, span: PassSpan, initial_angle_r
     return mesh, render_rotating_deck(spec)
 
 
-def read_increments(frd_path: Path, dat_path: Path, model: ContactModel, span: PassSpan
-                    ) -> list[IncrementState]:
+def read_increments(frd_path: Path, dat_path: Path, model: ContactModel, span: PassSpan,
+                    flank: FlankPressure) -> list[IncrementState]:
     """The last solution of the torque step and every increment of the rotation step of
-    a pass's .frd (pressure, displacements) and .dat (pinion angle), turned into the
-    fixed frame (displacements by the roll of each)."""
+    a pass's .frd (contact, displacements) and .dat (pinion angle, every pinion node's
+    displacement for the equilibrium pressure of ``flank``), turned into the fixed frame
+    (displacements by the roll of each)."""
     contact = {(b.step, b.increment): b for b in read_frd(frd_path, names=["CONTACT"])
                if b.step >= 2}
     disp = {(b.step, b.increment): b for b in read_frd(frd_path, names=["DISP"])
@@ -221,6 +221,12 @@ def read_increments(frd_path: Path, dat_path: Path, model: ContactModel, span: P
               for b in read_dat_nodes(dat_path, "PINION_ROTATION")
               if b.quantity.startswith("displacement")]
     t_angle = np.array([t for t, _ in angles])
+    bodies = [b for b in read_dat_nodes(dat_path, "PINION_NODES")
+              if b.quantity.startswith("displacement")]
+    t_body = np.array([b.time for b in bodies])
+    if not bodies:
+        raise ResultsError(f"{dat_path}: no displacement of the pinion's nodes (*NODE PRINT, "
+                           "NSET=PINION_NODES): the pass deck is not this version's")
     slave = model.pinion.node_sets["CONTACT"]
     t0 = disp[last_torque].time
     states = []
@@ -231,9 +237,11 @@ def read_increments(frd_path: Path, dat_path: Path, model: ContactModel, span: P
         cp = dict(zip(cb.node_ids.tolist(), cb.column("CPRESS").tolist(), strict=True))
         u = db.rows(slave)[:, :2] @ _rotation(roll).T  # body frame -> fixed frame
         angle = angles[int(np.argmin(np.abs(t_angle - db.time)))][1]
+        body = bodies[int(np.argmin(np.abs(t_body - db.time)))]
+        in_contact = {int(n) for n in slave.tolist() if cp.get(n, 0.0) > 0.0}
         states.append(IncrementState(
             step_time=step_time, roll_rad=roll, g_mm=span.g_at(step_time), angle_rad=angle,
-            pressure={int(n): float(cp[n]) for n in slave.tolist() if cp.get(n, 0.0) > 0.0},
+            pressure=flank.pressure(in_contact, body.node_ids, body.values[:, :2], angle),
             slave_displacement={int(n): (float(x), float(y))
                                 for n, (x, y) in zip(slave, u, strict=True)},
             master_displacement={}))
@@ -288,6 +296,8 @@ def solve_rotating_pass(scene: Scene, model: ContactModel, work: Path, ccx: CcxI
     increments); a rotation step that diverges asks for more increments."""
     report = report or Reporter()
     span = PassSpan.of(scene)
+    flank = FlankPressure.of(scene, model, work / "stiffness", ccx, label, settings.threads,
+                             settings.timeout_s)
     flanks = Flanks.of(model)
     closing = closing_angle(scene, flanks, span.roll_start_rad)
     at_c = closing_angle(scene, flanks, scene.geo.pinion_roll_for_g(
@@ -322,14 +332,57 @@ def solve_rotating_pass(scene: Scene, model: ContactModel, work: Path, ccx: CcxI
                         f"start angle and first increments of {ladder[attempt + 1][1]:g}")
             report.pass_started(label, span.n_increments, "increments")
     progress.advance(span.n_increments)
-    result = RotatingPassResult(read_increments(run.frd_path, run.dat_path, model, span),
-                                closing, at_c,
-                                read_contact_statistics(run.dat_path), run, attempt + 1)
+    result = RotatingPassResult(read_increments(run.frd_path, run.dat_path, model, span,
+                                                flank),
+                                closing, at_c, read_contact_statistics(run.dat_path), run,
+                                attempt + 1, flank.ccx_wall_s)
     if not settings.keep_work:
         shutil.rmtree(work, ignore_errors=True)
     return result
 
 
+def rotating_counts(scene: Scene, result: RotatingPassResult) -> PassCounts:
+    states = result.increments
+    return PassCounts(
+        steps=len(states) - 1, ccx_runs=result.attempts + 1,  # and the stiffness export
+        ccx_wall_s=result.run.wall_s + result.export_wall_s,
+        iterations=result.run.n_iterations,
+        retries=result.attempts - 1 + result.run.cutbacks,
+        max_pressure_MPa=max(max(s.pressure.values(), default=0.0) for s in states),
+        mean_angle_mrad=float(np.mean([s.angle_rad for s in states]) * 1e3),
+        flank_gap_mm=result.gap_closing_at_c_rad * scene.geo.pinion.base_radius_mm,
+        slowest_run_s=result.run.wall_s,
+        # the rigid closing is solved at A only: the elastic angle against A's
+        largest_elastic_angle_rad=max(s.angle_rad for s in states) - result.closing_rad)
+
+
+@dataclass(frozen=True)
+class RotatingEngine:
+    """One ccx run turning the pair through the mesh in increments, with friction."""
+
+    ccx: CcxInfo
+    report: Reporter
+
+    def describe(self, scene: Scene) -> str:
+        w = scene.case.wear
+        return (f"rotating pass in {w.rotating_increments} increments "
+                f"(mu = {w.friction_coefficient:g})")
+
+    def steps(self, scene: Scene) -> int:
+        return scene.case.wear.rotating_increments
+
+    def solves_per_run(self, scene: Scene) -> int:
+        return self.steps(scene)
+
+    def run_pass(self, scene: Scene, pair: PairState, cycle: int, work: Path, label: str,
+                 hint: tuple[np.ndarray, np.ndarray] | None, settings: PassSettings
+                 ) -> PassOutcome:
+        result = solve_rotating_pass(scene, pair.model(scene), work, self.ccx, settings,
+                                     self.report, label, hint)
+        field, rates = wear_rates(scene, pair, result.increments)
+        return PassOutcome(field, rates, result.hint, rotating_counts(scene, result))
+
+
 __all__ = ["STICK_SLOPE_FRACTION", "GearMotion", "IncrementState", "PassSpan",
-           "RotatingPassResult", "gear_in_pinion_frame", "gear_motion", "pass_deck",
-           "read_increments", "solve_rotating_pass"]
+           "RotatingEngine", "RotatingPassResult", "gear_in_pinion_frame", "gear_motion",
+           "pass_deck", "read_increments", "rotating_counts", "solve_rotating_pass"]

@@ -1,0 +1,235 @@
+"""The ``condensed`` engine: ccx assembles each elastic body's stiffness once per mesh, and
+every position of the pass is solved on the flanks condensed from it.
+
+The teeth are linear elastic and small-strain; only the contact is nonlinear, and it
+lives on the flank. So per mesh (the first, each BDM-moved one, each re-mesh) one ccx run
+exports the pinion's stiffness in its own frame (stiffness.py), and, when the gear is
+elastic, one the gear's; scipy condenses each onto its contact chain nodes (and the
+pinion's rotation). One matrix serves every roll angle of the pass: a position places
+the gear's flank in the pinion's frame and solves the contact on the flanks alone
+(flank_contact.py: the ccx decks' penalty law and support, Newton with an active set).
+A position costs milliseconds instead of ccx's seconds.
+
+The positions, their loads (friction through the moment balance), the rigid closing
+angle of the worn flanks the solve starts from and the reduction to pass fields are the
+position engine's; the pressure is the equilibrium one (flank_faces.py), as every engine
+takes it. What differs from a ccx position: the master flank is the polyline of its
+nodes (ccx: its element faces, the same for linear elements), and the pinion's rotation
+is linear in the rim equations as in the decks.
+"""
+
+from __future__ import annotations
+
+import hashlib
+import math
+import time
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import numpy as np
+
+from ..case import Case
+from ..flank_faces import chain_faces, nodal_pressure, shape_weights
+from ..mesh import GearMesh
+from ..positions import (
+    Position,
+    cycle_offset,
+    initial_angle_guess,
+    pass_positions,
+    torque_per_width,
+)
+from ..progress import Reporter
+from ..scene import ContactModel, PairState, Scene, chain_xy, rotate_about
+from ..solver import CcxInfo
+from ..stiffness import condense, export_stiffness
+from ..wear import SurfaceChain, outward_normals
+from .fields import Flanks, PositionResult, angle_hint, closing_angle, wear_rates
+from .flank_contact import ContactProblem, Flank, Placement, solve_contact
+from .positions_ccx import position_counts
+from .seam import PassOutcome, PassSettings
+
+# the rigid start overlaps the flanks by this share of the expected elastic angle
+# (a start short of contact is turned on until it touches; ccx decks need 1.2)
+START_MARGIN = 1.05
+
+
+@dataclass(frozen=True)
+class CondensedBodies:
+    """A mesh pair's flanks ready for the positions, and what making them cost."""
+
+    slave: Flank
+    master: Flank
+    weights: np.ndarray  # the slave nodes' shape-function integrals (pressure)
+    exports: int  # ccx runs
+    export_s: float
+    condense_s: float
+
+
+def _chains_flank(mesh: GearMesh, chains: list[SurfaceChain], slave: bool
+                  ) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+    """(node ids, coordinates, faces or segments, outward normals) of a body's contact
+    chains, chain after chain: the slave's element faces, the master's polyline."""
+    ids, xy, faces, normals = [], [], [], []
+    offset = 0
+    for chain in chains:
+        c_xy = chain_xy(mesh, chain)
+        f = chain_faces(mesh, chain) if slave else chain.segments
+        ids.append(chain.node_ids)
+        xy.append(c_xy)
+        faces.append(np.asarray(f) + offset)
+        normals.append(outward_normals(mesh, chain, c_xy))
+        offset += len(chain.node_ids)
+    return np.concatenate(ids), np.vstack(xy), np.vstack(faces), np.vstack(normals)
+
+
+def _mesh_key(case: Case, mesh: GearMesh) -> str:
+    """What decides a body's condensed flank: its mesh and material."""
+    h = hashlib.sha1()
+    for part in (mesh.node_ids, mesh.coordinates, *mesh.elements.values()):
+        h.update(np.ascontiguousarray(part).tobytes())
+    m = case.gear_material
+    h.update(f"{m.youngs_modulus_MPa!r} {m.poisson_ratio!r}".encode())
+    return h.hexdigest()
+
+
+@dataclass
+class CondensedEngine:
+    """Positions from A to E on the flanks condensed from ccx's stiffness of each mesh."""
+
+    ccx: CcxInfo
+    report: Reporter
+    # an elastic gear's flank while its mesh stays (a gear that does not wear)
+    _gear_cache: dict[str, Flank] = field(default_factory=dict, repr=False, compare=False)
+
+    def describe(self, scene: Scene) -> str:
+        return (f"{self.steps(scene)} positions per pass on the flanks condensed from "
+                "ccx's stiffness")
+
+    def steps(self, scene: Scene) -> int:
+        return len(pass_positions(scene.case, scene.geo, 0.0))
+
+    def solves_per_run(self, scene: Scene) -> int:
+        return 1  # an export is one assembly
+
+    def bodies(self, scene: Scene, model: ContactModel, work: Path, settings: PassSettings,
+               what: str) -> CondensedBodies:
+        """Export and condense the pinion (and an elastic gear) of this mesh."""
+        case = scene.case
+        exports, export_s, condense_s = 0, 0.0, 0.0
+        ids, xy, faces, normals = _chains_flank(model.pinion, model.slave_chains, True)
+        stiffness = export_stiffness(case, model.pinion, "pinion", model.rotation_node,
+                                     work / "stiffness_pinion", self.ccx, what,
+                                     settings.threads, settings.timeout_s)
+        exports, export_s = 1, stiffness.wall_s
+        condensed = condense(stiffness, ids, what)
+        condense_s += condensed.wall_s
+        slave = Flank(ids, xy, faces, normals, condensed.compliance, condensed.rotation_mode)
+        m_ids, m_xy, m_segs, m_normals = _chains_flank(model.gear, model.master_chains, False)
+        compliance = None
+        if not scene.rigid_master:
+            key = _mesh_key(case, model.gear)
+            cached = self._gear_cache.get(key)
+            if cached is None:
+                gear = export_stiffness(case, model.gear, "gear", None,
+                                        work / "stiffness_gear", self.ccx, what,
+                                        settings.threads, settings.timeout_s)
+                exports, export_s = exports + 1, export_s + gear.wall_s
+                g_condensed = condense(gear, m_ids, what)
+                condense_s += g_condensed.wall_s
+                cached = Flank(m_ids, m_xy, m_segs, m_normals, g_condensed.compliance)
+                self._gear_cache.clear()
+                self._gear_cache[key] = cached
+            compliance = cached.compliance
+        master = Flank(m_ids, m_xy, m_segs, m_normals, compliance)
+        return CondensedBodies(slave, master, shape_weights(xy, faces), exports, export_s,
+                               condense_s)
+
+    def run_pass(self, scene: Scene, pair: PairState, cycle: int, work: Path, label: str,
+                 hint: tuple[np.ndarray, np.ndarray] | None, settings: PassSettings
+                 ) -> PassOutcome:
+        case = scene.case
+        model = pair.model(scene)
+        bodies = self.bodies(scene, model, work, settings, f"the mesh of {label}")
+        positions = pass_positions(case, scene.geo,
+                                   cycle_offset(cycle, case.wear.stagger_positions))
+        results = solve_condensed_pass(scene, model, bodies, positions, self.report, label,
+                                       hint)
+        field_, rates = wear_rates(scene, pair, results)
+        counts = position_counts(scene, results, bodies.exports, bodies.export_s)
+        return PassOutcome(field_, rates, angle_hint(results), counts)
+
+
+def placement(scene: Scene, roll_rad: float) -> Placement:
+    """The gear's own frame in the pinion's once the pinion has rolled by ``roll_rad``
+    (and the gear by -roll z1/z2): turned by -(1 + z1/z2) roll about its centre and
+    carried to R(-roll) O2."""
+    geo = scene.geo
+    psi = -(1.0 + geo.pinion.teeth / geo.gear.teeth) * roll_rad
+    o2 = np.asarray(scene.gear_center)
+    c, s = math.cos(psi), math.sin(psi)
+    turned = np.array([c * o2[0] - s * o2[1], s * o2[0] + c * o2[1]])
+    carried = rotate_about(o2[None, :], -roll_rad, (0.0, 0.0))[0]
+    shift = carried - turned
+    return Placement(psi, (float(shift[0]), float(shift[1])))
+
+
+def solve_condensed_pass(scene: Scene, model: ContactModel, bodies: CondensedBodies,
+                         positions: list[Position], report: Reporter | None = None,
+                         label: str = "pass",
+                         hint: tuple[np.ndarray, np.ndarray] | None = None
+                         ) -> list[PositionResult]:
+    """Every position of the pass on the condensed flanks, in order. Each starts from the
+    rigid closing angle of the worn flanks plus the elastic angle of ``hint`` at its g
+    (the previous pass) or, without one, of the position before it (the first from a
+    stiffness estimate); the solve converges to the same answer from any start that
+    overlaps, so the start only decides the iterations."""
+    report = report or Reporter()
+    case, geo = scene.case, scene.geo
+    report.pass_started(label, len(positions))
+    flanks = Flanks.of(model)
+    elastic = initial_angle_guess(case, geo)
+    z_ratio = geo.pinion.teeth / geo.gear.teeth
+    results = []
+    for pos in positions:
+        t0 = time.perf_counter()
+        if hint is not None:
+            elastic = float(np.interp(pos.g_mm, *hint))
+        closing = closing_angle(scene, flanks, pos.roll_rad)
+        problem = ContactProblem(bodies.slave, bodies.master, placement(scene, pos.roll_rad),
+                                 torque_per_width(case, geo, pos.g_mm),
+                                 case.wear.contact_stiffness_N_per_mm3,
+                                 geo.pinion.base_radius_mm)
+        where = f"{label}, position {pos.index} (g = {pos.g_mm:.3f} mm)"
+        sol = solve_contact(problem, closing + START_MARGIN * max(elastic, 0.0), where)
+        results.append(_position_result(pos, sol, closing, bodies, pos.roll_rad * z_ratio,
+                                        time.perf_counter() - t0))
+        elastic = sol.angle_rad - closing
+        r = results[-1]
+        report.position_done(
+            f"  {label} position {pos.index + 1}/{len(positions)} g = {pos.g_mm:7.3f} mm: "
+            f"{r.iterations} Newton iterations, {r.wall_s * 1e3:.0f} ms, p_max "
+            f"{max(r.pressure.values(), default=0):.1f} MPa, angle {r.angle_rad * 1e3:.3f} mrad")
+    return results
+
+
+def _position_result(pos: Position, sol, closing: float, bodies: CondensedBodies,
+                     gear_turn_rad: float, wall_s: float) -> PositionResult:
+    """A solved position as the pass fields read it: displacements in the fixed frame
+    (the pinion's turned by the roll, the gear's by -roll z1/z2)."""
+    slave, master = bodies.slave, bodies.master
+    p = nodal_pressure(sol.slave_force, slave.normals, bodies.weights)
+    u = rotate_about(sol.slave_displacement, pos.roll_rad, (0.0, 0.0))
+    pressure = {int(n): float(v) for n, v in zip(slave.node_ids, p, strict=True) if v > 0.0}
+    slave_u = {int(n): (float(x), float(y)) for n, (x, y) in zip(slave.node_ids, u,
+                                                                  strict=True)}
+    master_u = {}
+    if master.compliance is not None:
+        v = rotate_about(sol.master_displacement, -gear_turn_rad, (0.0, 0.0))
+        master_u = {int(n): (float(x), float(y)) for n, (x, y) in zip(master.node_ids, v,
+                                                                       strict=True)}
+    return PositionResult(pos, sol.angle_rad, closing, pressure, slave_u, master_u,
+                          sol.iterations, wall_s, 0)
+
+
+__all__ = ["START_MARGIN", "CondensedBodies", "CondensedEngine", "placement",
+           "solve_condensed_pass"]

@@ -1,0 +1,486 @@
+"""Contact between condensed flanks, solved by Newton on the flank unknowns alone.
+
+The problem a ccx position deck poses, on the bodies condensed by stiffness.py: plane
+strain, small strain, the pinion's rim turned by a rotation unknown theta through linear
+equations (its flank moves by theta m + C f), the gear rigid or elastic with its rim held
+(its flank moves by C_g f_g), a linear pressure-overclosure law of slope K, frictionless
+(friction enters through the torque, positions.torque_per_width, as in the position
+engine).
+
+The penalty is integrated over the slave (pinion) faces, as ccx's surface-to-surface
+contact does: at Gauss points of each face the point is projected on the nearest master
+segment (the master flank as the polyline of its nodes), the overclosure along that
+segment's outward normal gives the pressure K max(0, -gap), and the pressure times the
+shape functions gives the nodal forces on both bodies. Lumping the penalty at the nodes
+instead moves the pressure at the band's edges by several per cent.
+
+Unknowns: the displacements of the slave nodes of the faces near the master (the
+window), the master nodes' likewise when the gear is elastic, and theta. Equations: each
+body's flank displacement equals its compliance times its contact forces (plus theta m),
+and the torque balance T + m . f = 0. Newton's step is solved on the dofs that carry
+force (the rest follow from their compliance explicitly), with the master normals frozen
+in the tangent (their turn is second order here). After convergence every flank node is
+placed and checked; one that overlaps widens the window and the solve goes on.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+from scipy.spatial import cKDTree
+
+from ..errors import ContactSolveError
+from ..flank_faces import gauss_rule, shape_functions
+
+MAX_ITERATIONS = 60
+# converged when no unknown moves by more than this (mm; theta times the base radius) and
+# the points in contact stay the same
+STEP_TOLERANCE_MM = 1.0e-9
+# faces this close to the master at the start make the first window (mm)
+WINDOW_MARGIN_MM = 0.02
+# a point further behind a master segment than this faces another tooth, not this one
+# (a solved overlap is p / K: 3 um at 300 MPa and the seed's K; the rigid start of a
+# first pass overlaps by up to 0.2 mm)
+MAX_OVERLAP_MM = 1.0
+WIDENINGS = 4
+
+
+@dataclass(frozen=True)
+class Flank:
+    """A body's contact flank in its own frame: node coordinates, faces (the slave's) or
+    segments (the master's polyline), outward normals and compliance (None: rigid)."""
+
+    node_ids: np.ndarray  # (n,)
+    xy: np.ndarray  # (n, 2)
+    faces: np.ndarray  # (f, 2 | 3) node indices
+    normals: np.ndarray  # (n, 2)
+    compliance: np.ndarray | None  # (2n, 2n) mm per N/mm, dofs interleaved
+    rotation_mode: np.ndarray | None = None  # (2n,) mm/rad (the pinion's)
+
+
+@dataclass(frozen=True)
+class Placement:
+    """Where the gear's own frame sits in the pinion's: x = R(angle) X + shift."""
+
+    angle_rad: float
+    shift: tuple[float, float]
+
+    @property
+    def rotation(self) -> np.ndarray:
+        c, s = math.cos(self.angle_rad), math.sin(self.angle_rad)
+        return np.array([[c, -s], [s, c]])
+
+    def apply(self, xy: np.ndarray) -> np.ndarray:
+        return np.asarray(xy) @ self.rotation.T + np.asarray(self.shift)
+
+    def turn(self, vectors: np.ndarray) -> np.ndarray:
+        return np.asarray(vectors) @ self.rotation.T
+
+
+@dataclass(frozen=True)
+class ContactProblem:
+    """One position: the flanks, where the gear sits, the load and the penalty."""
+
+    slave: Flank
+    master: Flank
+    placement: Placement  # the gear's frame in the pinion's
+    torque_Nmm: float  # on the pinion's rotation unknown, per mm of face width
+    penalty_N_per_mm3: float
+    lever_mm: float  # the pinion's base radius: theta as a length, for the tolerance
+
+
+@dataclass(frozen=True)
+class ContactSolution:
+    """A solved position in the bodies' own frames; forces on each body (N per mm)."""
+
+    angle_rad: float
+    slave_displacement: np.ndarray  # (n, 2)
+    master_displacement: np.ndarray  # (m, 2); zeros for a rigid gear
+    slave_force: np.ndarray  # (n, 2)
+    master_force: np.ndarray  # (m, 2), in the gear's frame
+    iterations: int
+    contact_points: int  # Gauss points in contact
+
+
+def _segment_normals(xy: np.ndarray, segments: np.ndarray, node_normals: np.ndarray
+                     ) -> np.ndarray:
+    """Unit normals of polyline segments, outward as the nodes' normals say."""
+    d = xy[segments[:, 1]] - xy[segments[:, 0]]
+    n = np.column_stack([d[:, 1], -d[:, 0]]) / np.hypot(d[:, 0], d[:, 1])[:, None]
+    side = np.einsum("ij,ij->i", n, node_normals[segments[:, 0]] + node_normals[segments[:, 1]])
+    return n * np.where(side < 0.0, -1.0, 1.0)[:, None]
+
+
+def _touching(segments: np.ndarray, n_nodes: int) -> np.ndarray:
+    """(n_nodes, 2) the segments at each node of a polyline, -1 for none."""
+    ends = segments.ravel()
+    order = np.argsort(ends, kind="stable")
+    nodes = ends[order]
+    first = np.searchsorted(nodes, np.arange(n_nodes))
+    count = np.bincount(nodes, minlength=n_nodes)
+    out = np.full((n_nodes, 2), -1, dtype=np.int64)
+    seg = order // 2
+    for col in range(2):
+        has = count > col
+        out[has, col] = seg[first[has] + col]
+    return out
+
+
+class _Master:
+    """A master polyline at one placement: which segments a point can project into."""
+
+    def __init__(self, xy: np.ndarray, segments: np.ndarray, node_normals: np.ndarray,
+                 touching: np.ndarray | None = None) -> None:
+        self.xy, self.segments = xy, segments
+        self.normals = _segment_normals(xy, segments, node_normals)
+        self.touching = _touching(segments, len(xy)) if touching is None else touching
+        self.tree = cKDTree(xy)
+
+    def gaps(self, points: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """(gap, segment, parameter) of each point: the signed distance along the normal
+        of the segment it projects into whose |distance| is least, among the segments
+        of its two nearest master nodes; inf where it projects into none (off the
+        master's ends, or more than MAX_OVERLAP_MM behind it: another tooth's flank)."""
+        k = min(2, len(self.xy))
+        _, near = self.tree.query(points, k=k)
+        cand = self.touching[np.asarray(near).reshape(len(points), k)].reshape(len(points), -1)
+        valid = cand >= 0
+        seg = np.where(valid, cand, 0)
+        a = self.xy[self.segments[seg, 0]]
+        ab = self.xy[self.segments[seg, 1]] - a
+        rel = points[:, None, :] - a
+        t = np.sum(rel * ab, axis=2) / np.sum(ab * ab, axis=2)
+        d = np.sum(rel * self.normals[seg], axis=2)
+        inside = valid & (t >= -1e-9) & (t <= 1.0 + 1e-9) & (d > -MAX_OVERLAP_MM)
+        score = np.where(inside, np.abs(d), np.inf)
+        best = np.argmin(score, axis=1)
+        rows = np.arange(len(points))
+        gap = np.where(np.isfinite(score[rows, best]), d[rows, best], np.inf)
+        return gap, seg[rows, best], np.clip(t[rows, best], 0.0, 1.0)
+
+    def distances(self, points: np.ndarray) -> np.ndarray:
+        """(p, s) distance of each point to each segment, clipped to its ends."""
+        a = self.xy[self.segments[:, 0]]
+        ab = self.xy[self.segments[:, 1]] - a
+        rel = points[:, None, :] - a[None, :, :]
+        t = np.clip(np.sum(rel * ab[None], axis=2) / np.sum(ab * ab, axis=1)[None, :],
+                    0.0, 1.0)
+        return np.linalg.norm(rel - t[..., None] * ab[None, :, :], axis=2)
+
+
+@dataclass(frozen=True)
+class _Points:
+    """The penalty at the Gauss points of a window's slave faces."""
+
+    force_s: np.ndarray  # (n_s, 2) on the window's slave nodes
+    force_m: np.ndarray  # (n_m, 2) on the window's master nodes (pinion frame)
+    tangent: np.ndarray  # (d, d) -d f / d x over [slave | master] dofs (pinion frame)
+    active: frozenset  # the Gauss points in contact
+
+
+class _Kernel:
+    """The penalty over a window of slave faces against master segments."""
+
+    def __init__(self, slave_faces: np.ndarray, master_segments: np.ndarray, penalty: float,
+                 master_dofs: bool) -> None:
+        self.faces = slave_faces  # indices into the window's slave nodes
+        self.segments = master_segments  # indices into the window's master nodes
+        self.penalty = penalty
+        self.master_dofs = master_dofs  # the master's nodes are unknowns (elastic gear)
+        self.xi, self.w = gauss_rule()
+        self.n, self.dn = shape_functions(self.xi, slave_faces.shape[1])
+
+    def points(self, xs: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """Gauss points (f q, 2) and their weights (f q,) times the face's length."""
+        corners = xs[self.faces]
+        p = np.einsum("qk,fkd->fqd", self.n, corners)
+        jac = np.linalg.norm(np.einsum("qk,fkd->fqd", self.dn, corners), axis=2)
+        return p.reshape(-1, 2), (jac * self.w[None, :]).ravel()
+
+    def evaluate(self, xs: np.ndarray, master: _Master) -> _Points:
+        """Forces and tangent at slave nodes ``xs`` against the placed master."""
+        n_s, n_m = len(xs), len(master.xy)
+        pts, weights = self.points(xs)
+        gap, seg, t = master.gaps(pts)
+        on = np.flatnonzero(gap < 0.0)
+        dofs = 2 * (n_s + (n_m if self.master_dofs else 0))
+        if not on.size:
+            return _Points(np.zeros((n_s, 2)), np.zeros((n_m, 2)), np.zeros((dofs, dofs)),
+                           frozenset())
+        face, q = np.divmod(on, len(self.xi))
+        normal = master.normals[seg[on]]
+        load = -self.penalty * gap[on] * weights[on]  # N per mm: pressure x weight
+        ends = master.segments[seg[on]]
+        shape, nodes = self.n[q], self.faces[face]
+        if self.master_dofs:
+            shape = np.column_stack([shape, -(1.0 - t[on]), -t[on]])
+            nodes = np.column_stack([nodes, n_s + ends])
+        # b: the gap's gradient over the point's dofs; idx: those dofs in [slave | master]
+        b = (shape[:, :, None] * normal[:, None, :]).reshape(len(on), -1)
+        idx = (2 * nodes[:, :, None] + np.arange(2)[None, None, :]).reshape(len(on), -1)
+        flat = np.bincount(idx.ravel(), (load[:, None] * b).ravel(), minlength=dofs)
+        outer = (self.penalty * weights[on])[:, None, None] * b[:, :, None] * b[:, None, :]
+        pairs = (idx[:, :, None] * dofs + idx[:, None, :]).ravel()
+        tangent = np.bincount(pairs, outer.ravel(), minlength=dofs * dofs).reshape(dofs, dofs)
+        if self.master_dofs:
+            force_m = flat[2 * n_s:].reshape(-1, 2)
+        else:  # the reactions on a rigid gear
+            share = np.column_stack([1.0 - t[on], t[on]])
+            force_m = np.zeros((n_m, 2))
+            for col in range(2):
+                np.add.at(force_m, ends[:, col], -(load * share[:, col])[:, None] * normal)
+        return _Points(flat[:2 * n_s].reshape(-1, 2), force_m, tangent,
+                       frozenset(on.tolist()))
+
+
+@dataclass
+class _State:
+    """The unknowns of every flank node (own frames) and the rotation."""
+
+    theta: float
+    u: np.ndarray  # (n, 2) slave
+    v: np.ndarray  # (m, 2) master
+
+
+def _placed_master(problem: ContactProblem, v: np.ndarray, nodes: np.ndarray | None = None,
+                   like: _Master | None = None) -> _Master:
+    """The master flank (its ``nodes``, default all) placed in the pinion's frame with
+    displacements ``v``; ``like``: a placement of the same nodes to take the topology
+    from."""
+    master = problem.master
+    nodes = np.arange(len(master.xy)) if nodes is None else nodes
+    xy = problem.placement.apply(master.xy[nodes] + v[nodes])
+    normals = problem.placement.turn(master.normals[nodes])
+    if like is not None:
+        return _Master(xy, like.segments, normals, like.touching)
+    local = np.full(len(master.xy), -1)
+    local[nodes] = np.arange(nodes.size)
+    keep = np.all(local[master.faces] >= 0, axis=1)
+    return _Master(xy, local[master.faces[keep]], normals)
+
+
+def _window(problem: ContactProblem, state: _State, reach_mm: float,
+            faces: np.ndarray | None) -> tuple[np.ndarray, np.ndarray]:
+    """(slave faces, master nodes) that can touch: slave faces with a node within
+    ``reach_mm`` of the master (or behind it), and the master nodes of the segments
+    within MAX_OVERLAP_MM of those nodes (a tip corner's land and flank both)."""
+    slave, master = problem.slave, problem.master
+    placed = _placed_master(problem, state.v)
+    xs = slave.xy + state.u
+    gap, _, _ = placed.gaps(xs)
+    distance = placed.distances(xs)
+    near = (gap < reach_mm) | (distance.min(axis=1) < reach_mm)
+    chosen = np.flatnonzero(np.any(near[slave.faces], axis=1))
+    if faces is not None:
+        chosen = np.union1d(chosen, faces)
+    if chosen.size == 0:
+        return chosen, np.array([], dtype=np.int64)
+    nodes = np.unique(slave.faces[chosen])
+    segs = np.flatnonzero(distance[nodes].min(axis=0) < MAX_OVERLAP_MM)
+    return chosen, np.unique(master.faces[segs])
+
+
+def solve_contact(problem: ContactProblem, start_angle_rad: float, where: str,
+                  reach_mm: float = WINDOW_MARGIN_MM) -> ContactSolution:
+    """Newton with an active set from the pinion turned rigidly by ``start_angle_rad``
+    (the rigid closing angle plus about the expected elastic one). ContactSolveError
+    naming ``where`` when the flanks do not meet or the solve does not converge."""
+    slave, master = problem.slave, problem.master
+    state = _State(float(start_angle_rad), start_angle_rad * slave.rotation_mode.reshape(-1, 2),
+                   np.zeros_like(master.xy))
+    faces, iterations = None, 0
+    for _ in range(WIDENINGS):
+        faces, m_nodes = _window(problem, state, reach_mm, faces)
+        if faces.size == 0 or m_nodes.size < 2:
+            raise ContactSolveError(
+                f"{where}: no part of the pinion's flank comes near the gear's at the start "
+                f"angle {state.theta:.4g} rad: the flanks do not meet there (a tooth worn "
+                "through, or a position outside the path of contact)")
+        points, its = _newton(problem, faces, m_nodes, state, where)
+        iterations += its
+        outside = _overlap_outside(problem, faces, state)
+        if not outside:
+            return _solution(problem, state, faces, m_nodes, points, iterations)
+        faces = np.union1d(faces, outside)
+    raise ContactSolveError(f"{where}: the contact kept spreading past the solved window "
+                            f"after {WIDENINGS} widenings; check the mesh of the flanks")
+
+
+def _solution(problem: ContactProblem, state: _State, faces: np.ndarray, m_nodes: np.ndarray,
+              points: _Points, iterations: int) -> ContactSolution:
+    s_nodes = np.unique(problem.slave.faces[faces])
+    force_s = np.zeros_like(problem.slave.xy)
+    force_s[s_nodes] = points.force_s
+    force_m = np.zeros_like(problem.master.xy)
+    force_m[m_nodes] = points.force_m @ problem.placement.rotation  # into the gear's frame
+    return ContactSolution(state.theta, state.u, state.v, force_s, force_m, iterations,
+                           len(points.active))
+
+
+def _overlap_outside(problem: ContactProblem, faces: np.ndarray, state: _State) -> list[int]:
+    """Slave faces outside the window that overlap the master anywhere (at their Gauss
+    points) with every node placed."""
+    slave = problem.slave
+    others = np.setdiff1d(np.arange(len(slave.faces)), faces)
+    if others.size == 0:
+        return []
+    placed = _placed_master(problem, state.v)
+    kernel = _Kernel(slave.faces[others], placed.segments, problem.penalty_N_per_mm3, False)
+    pts, _ = kernel.points(slave.xy + state.u)
+    gap, _, _ = placed.gaps(pts)
+    hit = np.any((gap < 0.0).reshape(len(others), -1), axis=1)
+    return others[hit].tolist()
+
+
+def _dofs(nodes: np.ndarray) -> np.ndarray:
+    return (2 * nodes[:, None] + np.arange(2)).ravel()
+
+
+def _newton(problem: ContactProblem, faces: np.ndarray, m_nodes: np.ndarray, state: _State,
+            where: str) -> tuple[_Points, int]:
+    """Newton on the window; updates ``state`` (every flank node) in place; (the
+    converged window's penalty, iterations)."""
+    slave, master = problem.slave, problem.master
+    elastic = master.compliance is not None
+    s_nodes = np.unique(slave.faces[faces])
+    s_local = np.full(len(slave.xy), -1)
+    s_local[s_nodes] = np.arange(s_nodes.size)
+    probe = _placed_master(problem, state.v, m_nodes)
+    kernel = _Kernel(s_local[slave.faces[faces]], probe.segments, problem.penalty_N_per_mm3,
+                     elastic)
+    s_dofs, m_dofs = _dofs(s_nodes), _dofs(m_nodes)
+    mode_all = slave.rotation_mode
+    mode = mode_all[s_dofs]
+    rot_m = np.kron(np.eye(m_nodes.size), problem.placement.rotation)  # gear -> pinion
+    previous = None
+    placed = probe
+    for iteration in range(1, MAX_ITERATIONS + 1):
+        if elastic:  # a rigid gear stays where the probe placed it
+            placed = _placed_master(problem, state.v, m_nodes, probe)
+        pts = kernel.evaluate(slave.xy[s_nodes] + state.u[s_nodes], placed)
+        if not pts.active:
+            _close_rigidly(problem, kernel, s_nodes, placed, state)
+            continue
+        step = _newton_step(problem, state, pts, s_dofs, m_dofs, mode, rot_m, elastic,
+                            where, iteration)
+        moved = max(float(np.max(np.abs(step.u_all))), float(np.max(np.abs(step.v_all))),
+                    abs(step.theta) * problem.lever_mm)
+        state.theta += step.theta
+        state.u = state.u + step.u_all.reshape(-1, 2)
+        state.v = state.v + step.v_all.reshape(-1, 2)
+        if moved < STEP_TOLERANCE_MM and pts.active == previous:
+            break
+        previous = pts.active
+    else:
+        raise ContactSolveError(f"{where}: the contact did not converge in {MAX_ITERATIONS} "
+                                "Newton iterations (the points in contact kept changing); a "
+                                "finer contact mesh or a softer contact stiffness helps")
+    if elastic:
+        placed = _placed_master(problem, state.v, m_nodes, probe)
+    pts = kernel.evaluate(slave.xy[s_nodes] + state.u[s_nodes], placed)
+    # every flank node from the window's forces
+    state.u = (state.theta * mode_all + slave.compliance[:, s_dofs] @ pts.force_s.ravel()
+               ).reshape(-1, 2)
+    if elastic:
+        on_gear = rot_m.T @ pts.force_m.ravel()
+        state.v = (master.compliance[:, m_dofs] @ on_gear).reshape(-1, 2)
+    return pts, iteration
+
+
+@dataclass(frozen=True)
+class _Step:
+    theta: float
+    u_all: np.ndarray  # (2n,) every slave dof
+    v_all: np.ndarray  # (2m,) every master dof
+
+
+def _newton_step(problem: ContactProblem, state: _State, pts: _Points, s_dofs: np.ndarray,
+                 m_dofs: np.ndarray, mode: np.ndarray, rot_m: np.ndarray, elastic: bool,
+                 where: str, iteration: int) -> _Step:
+    """The Newton step of the window's equations, solved on the dofs that carry force
+    (``a``); the other window dofs and the rest of each flank follow explicitly:
+    u = theta m + C f and v = C_g f_g hold for every node, with f linearised."""
+    slave, master = problem.slave, problem.master
+    n_s = s_dofs.size
+    h = pts.tangent
+    carrying = np.flatnonzero(np.any(h != 0.0, axis=1))
+    a_s = carrying[carrying < n_s]
+    a_m = carrying[carrying >= n_s] - n_s
+    f_s = pts.force_s.ravel()
+    c_s = slave.compliance[s_dofs]  # window rows, every slave column
+    # residuals: r1 = u - theta m - C f (every slave dof), r3 = T + m . f
+    c_win = c_s[:, s_dofs]
+    u_win = state.u.ravel()[s_dofs]
+    r1 = u_win - state.theta * mode - c_win @ f_s
+    r3 = problem.torque_Nmm + mode @ f_s
+    h_ss = h[np.ix_(a_s, a_s)]
+    size = a_s.size + (a_m.size if elastic else 0) + 1
+    jac = np.zeros((size, size))
+    res = np.zeros(size)
+    ca = c_win[np.ix_(a_s, a_s)]
+    jac[:a_s.size, :a_s.size] = np.eye(a_s.size) + ca @ h_ss
+    jac[:a_s.size, -1] = -mode[a_s]
+    jac[-1, :a_s.size] = -mode[a_s] @ h_ss
+    res[:a_s.size], res[-1] = r1[a_s], r3
+    if elastic:
+        f_m = rot_m.T @ pts.force_m.ravel()  # on the gear, in its own frame
+        c_m = master.compliance[np.ix_(m_dofs, m_dofs)]
+        r2 = state.v.ravel()[m_dofs] - c_m @ f_m
+        rot_a = rot_m[:, a_m]  # gear-frame dofs a_m -> pinion-frame window dofs
+        h_sm = h[np.ix_(a_s, n_s + np.arange(rot_m.shape[0]))] @ rot_a
+        h_ms = rot_a.T @ h[np.ix_(n_s + np.arange(rot_m.shape[0]), a_s)]
+        h_mm = rot_a.T @ h[n_s:, n_s:] @ rot_a
+        cm_a = c_m[np.ix_(a_m, a_m)]
+        k0, k1 = a_s.size, a_s.size + a_m.size
+        jac[:k0, k0:k1] = ca @ h_sm
+        jac[k0:k1, :k0] = cm_a @ h_ms
+        jac[k0:k1, k0:k1] = np.eye(a_m.size) + cm_a @ h_mm
+        jac[-1, k0:k1] = -mode[a_s] @ h_sm
+        res[k0:k1] = r2[a_m]
+    try:
+        x = np.linalg.solve(jac, -res)
+    except np.linalg.LinAlgError:
+        raise ContactSolveError(f"{where}: the contact system is singular at Newton "
+                                f"iteration {iteration} ({len(pts.active)} points in "
+                                "contact)") from None
+    d_theta = float(x[-1])
+    du_a = x[:a_s.size]
+    # the change of the window's forces, linearised: df = -H dx (pinion frame)
+    dx = np.zeros(h.shape[0])
+    dx[a_s] = du_a
+    if elastic:
+        dv_a = x[a_s.size:a_s.size + a_m.size]
+        dx[n_s + np.arange(rot_m.shape[0])] = rot_m[:, a_m] @ dv_a
+    df = -(h @ dx)
+    f_new_s = f_s + df[:n_s]
+    # every slave dof: u = theta m + C f with the new theta and forces
+    u_new = (state.theta + d_theta) * slave.rotation_mode + \
+        slave.compliance[:, s_dofs] @ f_new_s
+    v_step = np.zeros(master.xy.size)
+    if elastic:
+        f_new_m = rot_m.T @ (pts.force_m.ravel() + df[n_s:])
+        v_step = master.compliance[:, m_dofs] @ f_new_m - state.v.ravel()
+    return _Step(d_theta, u_new - state.u.ravel(), v_step)
+
+
+def _close_rigidly(problem: ContactProblem, kernel: _Kernel, s_nodes: np.ndarray,
+                   placed: _Master, state: _State) -> None:
+    """Turn the pinion on rigidly until its nearest Gauss point reaches the master, and a
+    little past it (10 nm at the base radius)."""
+    slave = problem.slave
+    pts, _ = kernel.points(slave.xy[s_nodes] + state.u[s_nodes])
+    gap, seg, _ = placed.gaps(pts)
+    pm, _ = kernel.points(slave.rotation_mode.reshape(-1, 2)[s_nodes])  # per radian
+    rate = -np.einsum("ij,ij->i", pm, placed.normals[seg])
+    ok = np.isfinite(gap) & (rate > 0.0)
+    if not np.any(ok):
+        raise ContactSolveError("turning the pinion brings none of its flank towards the "
+                                "gear's")
+    d_theta = float(np.min(gap[ok] / rate[ok])) + 1e-5 / problem.lever_mm
+    state.theta += d_theta
+    state.u = state.u + d_theta * slave.rotation_mode.reshape(-1, 2)
+
+
+__all__ = ["ContactProblem", "ContactSolution", "Flank", "Placement", "solve_contact"]
