@@ -7,6 +7,7 @@ input without reading Python.
 
 from __future__ import annotations
 
+import functools
 from collections.abc import Iterable, Sequence
 from dataclasses import dataclass
 from importlib import resources
@@ -95,8 +96,10 @@ def template_folder() -> Path:
         return folder
 
 
+@functools.cache
 def template_environment() -> jinja2.Environment:
-    """Jinja environment over the deck templates."""
+    """Jinja environment over the deck templates (one per process: it keeps the compiled
+    templates, which cost more to compile than a deck costs to render)."""
     folder = template_folder()
     return jinja2.Environment(
         loader=jinja2.FileSystemLoader(str(folder)),

@@ -60,9 +60,50 @@ class CondensedBodies:
     slave: Flank
     master: Flank
     weights: np.ndarray  # the slave nodes' shape-function integrals (pressure)
+    slave_arc: np.ndarray  # each slave node's arc length along its chain (mm)
+    master_arc: np.ndarray
+    slave_chain: np.ndarray  # the chain of each slave node
+    master_chain: np.ndarray
     exports: int  # ccx runs
     export_s: float
     condense_s: float
+
+
+def _arcs(chains: list[SurfaceChain], xy: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Arc length along its chain and chain number of each node (chains stacked)."""
+    arcs, which = [], []
+    offset = 0
+    for k, chain in enumerate(chains):
+        n = len(chain.node_ids)
+        arcs.append(chain.arc_length(xy[offset:offset + n]))
+        which.append(np.full(n, k))
+        offset += n
+    return np.concatenate(arcs), np.concatenate(which)
+
+
+def _carried(forces: np.ndarray, arc: np.ndarray, chain: np.ndarray, shift: np.ndarray
+             ) -> np.ndarray:
+    """Nodal forces moved along each chain by its ``shift`` (mm of arc)."""
+    out = np.zeros_like(forces)
+    for k in np.unique(chain):
+        on = chain == k
+        s = arc[on]
+        for col in range(2):
+            out[on, col] = np.interp(s - shift[k], s, forces[on, col], left=0.0, right=0.0)
+    return out
+
+
+def _contact_arc(arc: np.ndarray, chain: np.ndarray, xy: np.ndarray, center: np.ndarray,
+                 radius_mm: float) -> np.ndarray:
+    """Per chain, the arc coordinate where the chain reaches ``radius_mm`` from the
+    body's centre (the flank point that meets the other flank at a g)."""
+    r = np.hypot(*(xy - center).T)
+    out = []
+    for k in range(int(chain.max()) + 1):
+        on = chain == k
+        order = np.argsort(r[on])
+        out.append(float(np.interp(radius_mm, r[on][order], arc[on][order])))
+    return np.asarray(out)
 
 
 def _chains_flank(mesh: GearMesh, chains: list[SurfaceChain], slave: bool
@@ -141,8 +182,10 @@ class CondensedEngine:
                 self._gear_cache[key] = cached
             compliance = cached.compliance
         master = Flank(m_ids, m_xy, m_segs, m_normals, compliance)
-        return CondensedBodies(slave, master, shape_weights(xy, faces), exports, export_s,
-                               condense_s)
+        s_arc, s_chain = _arcs(model.slave_chains, xy)
+        m_arc, m_chain = _arcs(model.master_chains, m_xy)
+        return CondensedBodies(slave, master, shape_weights(xy, faces), s_arc, m_arc,
+                               s_chain, m_chain, exports, export_s, condense_s)
 
     def run_pass(self, scene: Scene, pair: PairState, cycle: int, work: Path, label: str,
                  hint: tuple[np.ndarray, np.ndarray] | None, settings: PassSettings
@@ -190,26 +233,63 @@ def solve_condensed_pass(scene: Scene, model: ContactModel, bodies: CondensedBod
     elastic = initial_angle_guess(case, geo)
     z_ratio = geo.pinion.teeth / geo.gear.teeth
     results = []
+    previous = None  # (g, solution) of the position before
     for pos in positions:
         t0 = time.perf_counter()
         if hint is not None:
             elastic = float(np.interp(pos.g_mm, *hint))
         closing = closing_angle(scene, flanks, pos.roll_rad)
+        torque = torque_per_width(case, geo, pos.g_mm)
         problem = ContactProblem(bodies.slave, bodies.master, placement(scene, pos.roll_rad),
-                                 torque_per_width(case, geo, pos.g_mm),
-                                 case.wear.contact_stiffness_N_per_mm3,
+                                 torque, case.wear.contact_stiffness_N_per_mm3,
                                  geo.pinion.base_radius_mm)
         where = f"{label}, position {pos.index} (g = {pos.g_mm:.3f} mm)"
-        sol = solve_contact(problem, closing + START_MARGIN * max(elastic, 0.0), where)
+        start = None if previous is None else _carried_start(scene, bodies, previous, pos,
+                                                              torque)
+        sol = solve_contact(problem, closing + START_MARGIN * max(elastic, 0.0), where,
+                            start_forces=start, closing_rad=closing)
         results.append(_position_result(pos, sol, closing, bodies, pos.roll_rad * z_ratio,
                                         time.perf_counter() - t0))
         elastic = sol.angle_rad - closing
+        previous = (pos.g_mm, sol)
         r = results[-1]
         report.position_done(
             f"  {label} position {pos.index + 1}/{len(positions)} g = {pos.g_mm:7.3f} mm: "
             f"{r.iterations} Newton iterations, {r.wall_s * 1e3:.0f} ms, p_max "
             f"{max(r.pressure.values(), default=0):.1f} MPa, angle {r.angle_rad * 1e3:.3f} mrad")
     return results
+
+
+def _carried_start(scene: Scene, bodies: CondensedBodies, previous, pos: Position,
+                   torque: float) -> tuple[np.ndarray, np.ndarray]:
+    """The previous position's contact forces carried along both flanks by the band's
+    travel between the two g (from the flank radii that meet there) and scaled to this
+    position's torque: a start that is nearly this position's solution (5 Newton
+    iterations instead of 9 on the seed)."""
+    geo = scene.geo
+    g0, sol = previous
+    r_b1, r_b2 = geo.pinion.base_radius_mm, geo.gear.base_radius_mm
+    t1t2 = geo.line_of_action.length_T1T2_mm
+    c1, c2 = np.asarray(scene.pinion_center), np.asarray(scene.gear_center)
+    slave, master = bodies.slave, bodies.master
+
+    def travel(arc, chain, xy, center, radius_at):
+        return (_contact_arc(arc, chain, xy, center, radius_at(pos.g_mm))
+                - _contact_arc(arc, chain, xy, center, radius_at(g0)))
+
+    shift_s = travel(bodies.slave_arc, bodies.slave_chain, slave.xy, c1,
+                     lambda g: float(np.hypot(g, r_b1)))
+    f_s = _carried(sol.slave_force, bodies.slave_arc, bodies.slave_chain, shift_s)
+    moment = float(slave.rotation_mode @ f_s.ravel())
+    if moment >= 0.0:  # nothing carried over that resists the torque
+        return None
+    scale = -torque / moment
+    f_m = np.zeros_like(master.xy)
+    if master.compliance is not None:
+        shift_m = travel(bodies.master_arc, bodies.master_chain, master.xy, c2,
+                         lambda g: float(np.hypot(t1t2 - g, r_b2)))
+        f_m = _carried(sol.master_force, bodies.master_arc, bodies.master_chain, shift_m)
+    return f_s * scale, f_m * scale
 
 
 def _position_result(pos: Position, sol, closing: float, bodies: CondensedBodies,

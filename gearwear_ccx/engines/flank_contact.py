@@ -26,7 +26,7 @@ placed and checked; one that overlaps widens the window and the solve goes on.
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 
 import numpy as np
 from scipy.spatial import cKDTree
@@ -35,9 +35,9 @@ from ..errors import ContactSolveError
 from ..flank_faces import gauss_rule, shape_functions
 
 MAX_ITERATIONS = 60
-# converged when no unknown moves by more than this (mm; theta times the base radius) and
-# the points in contact stay the same
-STEP_TOLERANCE_MM = 1.0e-9
+# converged when no unknown moves by more than this (mm; theta times the base radius:
+# K times it is 1e-3 MPa) and the points in contact stay the same
+STEP_TOLERANCE_MM = 1.0e-8
 # faces this close to the master at the start make the first window (mm)
 WINDOW_MARGIN_MM = 0.02
 # a point further behind a master segment than this faces another tooth, not this one
@@ -45,6 +45,10 @@ WINDOW_MARGIN_MM = 0.02
 # first pass overlaps by up to 0.2 mm)
 MAX_OVERLAP_MM = 1.0
 WIDENINGS = 4
+# master normals in contact this far apart: a corner (a tip's land and flank), where the
+# overlap's direction jumps and the penalty can hold two equilibria (seed, worn root
+# against the steel tip corner: 0.8 % apart in the angle; ccx's is the lower-energy one)
+CORNER_DEG = 20.0
 
 
 @dataclass(frozen=True)
@@ -102,6 +106,8 @@ class ContactSolution:
     master_force: np.ndarray  # (m, 2), in the gear's frame
     iterations: int
     contact_points: int  # Gauss points in contact
+    energy: float = 0.0  # total potential energy (N mm per mm of face width)
+    corner: bool = False  # in contact with master segments CORNER_DEG or more apart
 
 
 def _segment_normals(xy: np.ndarray, segments: np.ndarray, node_normals: np.ndarray
@@ -178,6 +184,8 @@ class _Points:
     force_m: np.ndarray  # (n_m, 2) on the window's master nodes (pinion frame)
     tangent: np.ndarray  # (d, d) -d f / d x over [slave | master] dofs (pinion frame)
     active: frozenset  # the Gauss points in contact
+    penalty_energy: float = 0.0  # N mm per mm: K/2 integral of the overlap squared
+    spread_deg: float = 0.0  # the largest angle between master normals in contact
 
 
 class _Kernel:
@@ -231,8 +239,11 @@ class _Kernel:
             force_m = np.zeros((n_m, 2))
             for col in range(2):
                 np.add.at(force_m, ends[:, col], -(load * share[:, col])[:, None] * normal)
+        normals = master.normals[np.unique(seg[on])]
+        spread = float(np.degrees(np.arccos(np.clip(np.min(normals @ normals.T), -1.0, 1.0))))
+        energy = 0.5 * self.penalty * float(np.sum(weights[on] * gap[on] ** 2))
         return _Points(flat[:2 * n_s].reshape(-1, 2), force_m, tangent,
-                       frozenset(on.tolist()))
+                       frozenset(on.tolist()), energy, spread)
 
 
 @dataclass
@@ -283,13 +294,43 @@ def _window(problem: ContactProblem, state: _State, reach_mm: float,
 
 
 def solve_contact(problem: ContactProblem, start_angle_rad: float, where: str,
-                  reach_mm: float = WINDOW_MARGIN_MM) -> ContactSolution:
-    """Newton with an active set from the pinion turned rigidly by ``start_angle_rad``
-    (the rigid closing angle plus about the expected elastic one). ContactSolveError
-    naming ``where`` when the flanks do not meet or the solve does not converge."""
+                  reach_mm: float = WINDOW_MARGIN_MM,
+                  start_forces: tuple[np.ndarray, np.ndarray] | None = None,
+                  closing_rad: float | None = None) -> ContactSolution:
+    """Newton with an active set from the pinion turned by ``start_angle_rad`` (the rigid
+    closing angle, ``closing_rad``, plus about the expected elastic one), rigid or, with
+    ``start_forces`` (on the slave's and the master's flank nodes, own frames: a
+    neighbouring position's carried to this one), deformed by them and turned to the
+    depth they stand for. In contact with a corner of the master the solve is repeated
+    from a rigid start at a quarter of the elastic angle, and the solution of lower potential
+    energy kept. ContactSolveError naming ``where`` when the flanks do not meet or the
+    solve does not converge."""
+    sol = _solve_from(problem, start_angle_rad, where, reach_mm, start_forces)
+    if not sol.corner:
+        return sol
+    closing = start_angle_rad if closing_rad is None else closing_rad
+    low = closing + 0.25 * max(sol.angle_rad - closing, 0.0)
+    other = _solve_from(problem, low, where, reach_mm, None)
+    best = other if other.energy < sol.energy else sol
+    return replace(best, iterations=sol.iterations + other.iterations)
+
+
+def _solve_from(problem: ContactProblem, start_angle_rad: float, where: str,
+                reach_mm: float, start_forces: tuple[np.ndarray, np.ndarray] | None
+                ) -> ContactSolution:
+    """One solve from one start (see solve_contact), widening the window as needed."""
     slave, master = problem.slave, problem.master
-    state = _State(float(start_angle_rad), start_angle_rad * slave.rotation_mode.reshape(-1, 2),
-                   np.zeros_like(master.xy))
+    u = start_angle_rad * slave.rotation_mode.reshape(-1, 2)
+    v = np.zeros_like(master.xy)
+    theta = float(start_angle_rad)
+    if start_forces is not None:
+        f_s, f_m = start_forces
+        deformed = (slave.compliance @ f_s.ravel()).reshape(-1, 2)
+        if master.compliance is not None:
+            v = (master.compliance @ f_m.ravel()).reshape(-1, 2)
+        theta = _matched_angle(problem, f_s, deformed, v, theta)
+        u = theta * slave.rotation_mode.reshape(-1, 2) + deformed
+    state = _State(theta, u, v)
     faces, iterations = None, 0
     for _ in range(WIDENINGS):
         faces, m_nodes = _window(problem, state, reach_mm, faces)
@@ -308,6 +349,27 @@ def solve_contact(problem: ContactProblem, start_angle_rad: float, where: str,
                             f"after {WIDENINGS} widenings; check the mesh of the flanks")
 
 
+def _matched_angle(problem: ContactProblem, f_s: np.ndarray, deformed: np.ndarray,
+                   v: np.ndarray, theta: float) -> float:
+    """The rotation at which the slave node carrying the largest start force overlaps the
+    master by that force's pressure over K (its gap is affine in the rotation), so a
+    start deformed by a neighbouring position's forces sits at about the right depth;
+    ``theta`` when that node faces no master segment."""
+    slave = problem.slave
+    node = int(np.argmax(np.hypot(f_s[:, 0], f_s[:, 1])))
+    placed = _placed_master(problem, v)
+    mode = slave.rotation_mode.reshape(-1, 2)[node]
+    gap, seg, _ = placed.gaps((slave.xy[node] + deformed[node] + theta * mode)[None, :])
+    rate = float(mode @ placed.normals[seg[0]])  # d gap / d theta
+    if not np.isfinite(gap[0]) or abs(rate) < 1e-12:
+        return theta
+    faces = slave.faces
+    length = float(np.mean(np.linalg.norm(slave.xy[faces[:, -1]] - slave.xy[faces[:, 0]],
+                                          axis=1)))  # about a node's tributary length
+    target = -float(np.hypot(*f_s[node])) / length / problem.penalty_N_per_mm3
+    return theta + (target - float(gap[0])) / rate
+
+
 def _solution(problem: ContactProblem, state: _State, faces: np.ndarray, m_nodes: np.ndarray,
               points: _Points, iterations: int) -> ContactSolution:
     s_nodes = np.unique(problem.slave.faces[faces])
@@ -315,8 +377,13 @@ def _solution(problem: ContactProblem, state: _State, faces: np.ndarray, m_nodes
     force_s[s_nodes] = points.force_s
     force_m = np.zeros_like(problem.master.xy)
     force_m[m_nodes] = points.force_m @ problem.placement.rotation  # into the gear's frame
+    elastic = 0.5 * float(force_s.ravel() @ (state.u.ravel() - state.theta
+                                             * problem.slave.rotation_mode))
+    if problem.master.compliance is not None:
+        elastic += 0.5 * float(force_m.ravel() @ state.v.ravel())
+    energy = elastic + points.penalty_energy - problem.torque_Nmm * state.theta
     return ContactSolution(state.theta, state.u, state.v, force_s, force_m, iterations,
-                           len(points.active))
+                           len(points.active), energy, points.spread_deg >= CORNER_DEG)
 
 
 def _overlap_outside(problem: ContactProblem, faces: np.ndarray, state: _State) -> list[int]:
