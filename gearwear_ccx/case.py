@@ -98,6 +98,7 @@ class WearSettings:
     min_element_quality: float = 0.05  # stop when the worn mesh's scaled Jacobian drops below
     max_roughness: float = 100.0  # stop when the applied wear's roughness rises past this
     bdm_solver: str = "ccx"  # "ccx": the BDM step as a CalculiX deck; "scipy": same solve
+    #                          (a case that does not set it: by engine, DEFAULT_BDM)
     # re-mesh the worn pair from its outline when the wear since the last mesh exceeds
     # this many contact element sizes, or the moved mesh's lowest scaled Jacobian falls
     # below remesh_quality times the fresh mesh's (see update.py)
@@ -251,6 +252,11 @@ MIN_ROTATING_INCREMENTS = 10
 # positions a half-width apart, PrePoMax's (the seed's) for the rotating increments
 DEFAULT_QUADRATURE = {"positions": "transport", "rotating": "prepomax",
                       "condensed": "transport"}
+# the BDM of each engine when the case does not choose: the ccx engines run it as a
+# CalculiX deck (PrePoMax's way); the condensed engine, whose update is otherwise
+# milliseconds of contact, solves the same problem in scipy (0.06 s against ccx's 0.4 s
+# on the seed mesh, the same displacements to the .frd's digits: tests/test_bdm.py)
+DEFAULT_BDM = {"positions": "ccx", "rotating": "ccx", "condensed": "scipy"}
 
 SCHEMA: dict[str, dict[str, tuple[Checker, Any]]] = {
     "pair": {
@@ -304,7 +310,7 @@ SCHEMA: dict[str, dict[str, tuple[Checker, Any]]] = {
         "friction_coefficient": (_number(0.0, 1.0), 0.0),
         "min_element_quality": (_number(0.0, 1.0), 0.05),
         "max_roughness": (_number(0.0, lo_open=True), 100.0),
-        "bdm_solver": (_string(("ccx", "scipy")), "ccx"),
+        "bdm_solver": (_string(("ccx", "scipy")), None),  # None: by engine
         "remesh_wear_elements": (_number(0.0, lo_open=True), 3.0),
         "remesh_quality": (_number(0.0, 1.0), 0.6),
         "max_update_wear_elements": (_number(0.0, lo_open=True), 0.5),
@@ -426,6 +432,8 @@ def _wear_section(where: str, data: Mapping[str, Any], cycles: int | None) -> di
     wear = _section(where, "wear", data.get("wear", {}), SCHEMA["wear"])
     if wear["quadrature"] is None:
         wear["quadrature"] = DEFAULT_QUADRATURE[wear["engine"]]
+    if wear["bdm_solver"] is None:
+        wear["bdm_solver"] = DEFAULT_BDM[wear["engine"]]
     for dn in wear["cycle_increments"]:
         if cycles is not None and cycles % dn:
             raise _fail(where, "wear.cycle_increments",

@@ -21,9 +21,8 @@ import numpy as np
 from .mesh import GearMesh
 from .wear import SurfaceChain, face_nodes
 
-# Gauss-Legendre points on [0, 1]: enough for the clipped penalty along a face whose
-# contact edge falls inside it (6 points: a face split by the edge integrates within
-# 0.2 % of the exact force on the seed's contact mesh)
+# Gauss-Legendre points per face for the contact penalty: the rule closest to ccx's own
+# (measured against the position engine, engines/flank_contact.py)
 GAUSS_POINTS = 6
 
 

@@ -155,18 +155,19 @@ def condense(stiffness: BodyStiffness, node_ids: np.ndarray, what: str) -> Flank
     retained = position[stiffness.rows_of(node_ids, what)]
     k_ff = k[free][:, free].tocsc()
     try:
-        lu = spla.splu(k_ff)
+        # the ordering of the normal equations' pattern: 0.6 of COLAMD's solve time here
+        lu = spla.splu(k_ff, permc_spec="MMD_ATA")
     except RuntimeError as err:
         raise SolverError(f"{what}: the {stiffness.role}'s stiffness is singular ({err}): "
                           "the body is held nowhere or a node has no element; check the "
                           "mesh's rim and side sets") from None
-    unit = np.zeros((free.size, retained.size))
-    unit[retained, np.arange(retained.size)] = 1.0
-    columns = lu.solve(unit)
-    compliance = columns[retained]
-    mode = None
-    if theta is not None:
-        mode = -lu.solve(k[free][:, [theta]].toarray()).ravel()[retained]
+    rhs = np.zeros((free.size, retained.size + (theta is not None)))
+    rhs[retained, np.arange(retained.size)] = 1.0
+    if theta is not None:  # and the rotation's column, in the same solve
+        rhs[:, -1] = -k[free][:, [theta]].toarray().ravel()
+    columns = lu.solve(rhs)
+    compliance = columns[retained][:, :retained.size]
+    mode = columns[retained, -1] if theta is not None else None
     diagonal = np.diag(compliance)
     if not (np.all(np.isfinite(compliance)) and np.all(diagonal > 0.0)):
         raise SolverError(f"{what}: the {stiffness.role}'s condensed flank is not positive "

@@ -179,10 +179,9 @@ def smooth(values: np.ndarray, chain: SurfaceChain, passes: int,
     return out
 
 
-def nearest_segment(points: np.ndarray, polyline: np.ndarray
-                    ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-    """Nearest point of each point on a polyline: (segment index, parameter 0..1 along
-    it, distance)."""
+def _nearest_all(points: np.ndarray, polyline: np.ndarray
+                 ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """nearest_segment by measuring every segment."""
     a = polyline[:-1]
     ab = polyline[1:] - a
     ab2 = np.einsum("ij,ij->i", ab, ab)
@@ -193,6 +192,46 @@ def nearest_segment(points: np.ndarray, polyline: np.ndarray
     k = np.argmin(dist, axis=1)
     rows = np.arange(len(points))
     return k, t[rows, k], dist[rows, k]
+
+
+NEAREST_VERTICES = 8  # the vertices whose segments nearest_segment measures first
+
+
+def nearest_segment(points: np.ndarray, polyline: np.ndarray
+                    ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Nearest point of each point on a polyline: (segment index, parameter 0..1 along
+    it, distance; of equally near segments the first).
+
+    Exact, by candidates: the segments at the NEAREST_VERTICES vertices nearest the point
+    (a KD-tree's) are measured. Any other segment has both ends at least R (the farthest
+    of those vertices) away, so none of its points is nearer than sqrt(R^2 - (L/2)^2)
+    with L the longest segment; where the best candidate is nearer than that it is the
+    nearest segment, elsewhere every segment is measured."""
+    points = np.asarray(points, dtype=float).reshape(-1, 2)
+    n_vertex = len(polyline)
+    k = NEAREST_VERTICES
+    if n_vertex <= 2 * k or len(points) < 8:
+        return _nearest_all(points, polyline)
+    from scipy.spatial import cKDTree
+
+    dist_v, near = cKDTree(polyline).query(points, k=k)
+    half = 0.5 * float(np.max(np.hypot(*np.diff(polyline, axis=0).T)))
+    cand = np.sort(np.concatenate([near - 1, near], axis=1), axis=1)
+    valid = (cand >= 0) & (cand < n_vertex - 1)
+    seg = np.where(valid, cand, 0)
+    a = polyline[seg]
+    ab = polyline[seg + 1] - a
+    rel = points[:, None, :] - a
+    t = np.clip(np.einsum("pij,pij->pi", rel, ab) / np.einsum("pij,pij->pi", ab, ab), 0.0, 1.0)
+    proj = a + t[..., None] * ab  # as _nearest_all, so that ties fall the same way
+    dist = np.where(valid, np.linalg.norm(points[:, None, :] - proj, axis=2), np.inf)
+    best = np.argmin(dist, axis=1)  # sorted candidates: the first of equals
+    rows = np.arange(len(points))
+    out_k, out_t, out_d = seg[rows, best], t[rows, best], dist[rows, best]
+    rest = np.flatnonzero(dist_v[:, -1] ** 2 - half ** 2 <= out_d ** 2 * (1.0 + 1e-12))
+    if rest.size:
+        out_k[rest], out_t[rest], out_d[rest] = _nearest_all(points[rest], polyline)
+    return out_k, out_t, out_d
 
 
 def project_on_polyline(points: np.ndarray, polyline: np.ndarray,

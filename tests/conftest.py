@@ -28,3 +28,17 @@ def seed_case(seed_case_path):
     from gearwear_ccx.case import load_case
 
     return load_case(seed_case_path)
+
+
+@pytest.fixture(scope="session")
+def ccx_info():
+    """The ccx on PATH (or GEARWEAR_CCX): the tests that run it fail, not skip, without."""
+    import os
+
+    from gearwear_ccx.errors import SolverError
+    from gearwear_ccx.solver import find_ccx
+
+    try:
+        return find_ccx(None, os.environ)
+    except SolverError as err:
+        pytest.fail(f"ccx is needed for this test: {err}")

@@ -189,7 +189,11 @@ class _Points:
 
 
 class _Kernel:
-    """The penalty over a window of slave faces against master segments."""
+    """The penalty over a window of slave faces against master segments, integrated at
+    flank_faces.GAUSS_POINTS Gauss points on each face. Six reproduce ccx best: on a worn
+    seed pass, 0.05 % band L2 of the wear rate and 0.04 % of the angle against the
+    position engine; two (ccx's rule on a face) or twelve and more are 0.9-1.8 % off,
+    where the steel tip's corner meets the worn root (docs/method.md)."""
 
     def __init__(self, slave_faces: np.ndarray, master_segments: np.ndarray, penalty: float,
                  master_dofs: bool) -> None:
@@ -197,15 +201,18 @@ class _Kernel:
         self.segments = master_segments  # indices into the window's master nodes
         self.penalty = penalty
         self.master_dofs = master_dofs  # the master's nodes are unknowns (elastic gear)
-        self.xi, self.w = gauss_rule()
-        self.n, self.dn = shape_functions(self.xi, slave_faces.shape[1])
+        xi, w = gauss_rule()
+        self.face_of = np.repeat(np.arange(len(slave_faces)), xi.size)  # face of each point
+        self.w = np.tile(w, len(slave_faces))
+        self.n, self.dn = shape_functions(np.tile(xi, len(slave_faces)),
+                                          slave_faces.shape[1])  # (p, k) each
 
     def points(self, xs: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-        """Gauss points (f q, 2) and their weights (f q,) times the face's length."""
-        corners = xs[self.faces]
-        p = np.einsum("qk,fkd->fqd", self.n, corners)
-        jac = np.linalg.norm(np.einsum("qk,fkd->fqd", self.dn, corners), axis=2)
-        return p.reshape(-1, 2), (jac * self.w[None, :]).ravel()
+        """The Gauss points (p, 2) and their weights (p,) times the face's length."""
+        corners = xs[self.faces[self.face_of]]  # (p, k, 2)
+        p = np.einsum("pk,pkd->pd", self.n, corners)
+        jac = np.linalg.norm(np.einsum("pk,pkd->pd", self.dn, corners), axis=1)
+        return p, jac * self.w
 
     def evaluate(self, xs: np.ndarray, master: _Master) -> _Points:
         """Forces and tangent at slave nodes ``xs`` against the placed master."""
@@ -217,11 +224,11 @@ class _Kernel:
         if not on.size:
             return _Points(np.zeros((n_s, 2)), np.zeros((n_m, 2)), np.zeros((dofs, dofs)),
                            frozenset())
-        face, q = np.divmod(on, len(self.xi))
+        face = self.face_of[on]
         normal = master.normals[seg[on]]
         load = -self.penalty * gap[on] * weights[on]  # N per mm: pressure x weight
         ends = master.segments[seg[on]]
-        shape, nodes = self.n[q], self.faces[face]
+        shape, nodes = self.n[on], self.faces[face]
         if self.master_dofs:
             shape = np.column_stack([shape, -(1.0 - t[on]), -t[on]])
             nodes = np.column_stack([nodes, n_s + ends])
@@ -280,16 +287,21 @@ def _window(problem: ContactProblem, state: _State, reach_mm: float,
     slave, master = problem.slave, problem.master
     placed = _placed_master(problem, state.v)
     xs = slave.xy + state.u
-    gap, _, _ = placed.gaps(xs)
-    distance = placed.distances(xs)
-    near = (gap < reach_mm) | (distance.min(axis=1) < reach_mm)
+    gap = placed.gaps(xs)[0]
+    longest = float(np.max(np.linalg.norm(placed.xy[placed.segments[:, 1]]
+                                          - placed.xy[placed.segments[:, 0]], axis=1)))
+    to_node, _ = placed.tree.query(xs)
+    close = np.flatnonzero(to_node < reach_mm + longest)  # others are farther than reach
+    near = gap < reach_mm
+    if close.size:
+        near[close] |= placed.distances(xs[close]).min(axis=1) < reach_mm
     chosen = np.flatnonzero(np.any(near[slave.faces], axis=1))
     if faces is not None:
         chosen = np.union1d(chosen, faces)
     if chosen.size == 0:
         return chosen, np.array([], dtype=np.int64)
     nodes = np.unique(slave.faces[chosen])
-    segs = np.flatnonzero(distance[nodes].min(axis=0) < MAX_OVERLAP_MM)
+    segs = np.flatnonzero(placed.distances(xs[nodes]).min(axis=0) < MAX_OVERLAP_MM)
     return chosen, np.unique(master.faces[segs])
 
 
@@ -339,9 +351,16 @@ def _solve_from(problem: ContactProblem, start_angle_rad: float, where: str,
                 f"{where}: no part of the pinion's flank comes near the gear's at the start "
                 f"angle {state.theta:.4g} rad: the flanks do not meet there (a tooth worn "
                 "through, or a position outside the path of contact)")
+        u_start, v_start = state.u.copy(), state.v.copy()
         points, its = _newton(problem, faces, m_nodes, state, where)
         iterations += its
-        outside = _overlap_outside(problem, faces, state)
+        # a face outside the window was reach_mm or more from the master at its start:
+        # it can overlap only if the flanks moved by that much since
+        outside_nodes = np.setdiff1d(np.arange(len(slave.xy)), slave.faces[faces])
+        moved = (np.max(np.linalg.norm(state.u - u_start, axis=1)[outside_nodes],
+                        initial=0.0)
+                 + np.max(np.linalg.norm(state.v - v_start, axis=1), initial=0.0))
+        outside = [] if moved < reach_mm else _overlap_outside(problem, faces, state)
         if not outside:
             return _solution(problem, state, faces, m_nodes, points, iterations)
         faces = np.union1d(faces, outside)
@@ -396,8 +415,8 @@ def _overlap_outside(problem: ContactProblem, faces: np.ndarray, state: _State) 
     placed = _placed_master(problem, state.v)
     kernel = _Kernel(slave.faces[others], placed.segments, problem.penalty_N_per_mm3, False)
     pts, _ = kernel.points(slave.xy + state.u)
-    gap, _, _ = placed.gaps(pts)
-    hit = np.any((gap < 0.0).reshape(len(others), -1), axis=1)
+    gap = placed.gaps(pts)[0]
+    hit = np.bincount(kernel.face_of, gap < 0.0, minlength=len(others)) > 0
     return others[hit].tolist()
 
 

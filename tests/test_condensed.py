@@ -1,0 +1,193 @@
+"""The condensed engine: the contact solved on flanks condensed from ccx's stiffness.
+
+Against analytical references (Hertz at the pitch point, the torque balance) and against
+the position engine, which solves the same positions with ccx, on one coarse pass of a
+rigid and of an elastic gear; and its failures: an export ccx refuses, flanks that do not
+meet.
+"""
+
+from __future__ import annotations
+
+import json
+import math
+import os
+import subprocess
+import sys
+from dataclasses import replace
+from pathlib import Path
+
+import numpy as np
+import pandas as pd
+import pytest
+from _paths import CASES
+from fake_ccx import install, write_control
+
+from gearwear_ccx.case import load_case
+from gearwear_ccx.engines import PassSettings
+from gearwear_ccx.engines.condensed import CondensedEngine, placement, solve_condensed_pass
+from gearwear_ccx.engines.fields import Flanks, closing_angle
+from gearwear_ccx.engines.flank_contact import ContactProblem, solve_contact
+from gearwear_ccx.engines.positions_ccx import solve_pass
+from gearwear_ccx.errors import ContactSolveError
+from gearwear_ccx.flank_faces import nodal_pressure
+from gearwear_ccx.geometry import pair_geometry
+from gearwear_ccx.positions import Position, hertz_half_width_mm, pass_positions, torque_per_width
+from gearwear_ccx.profiles import profile_errors
+from gearwear_ccx.progress import Reporter
+from gearwear_ccx.scene import build_scene
+from gearwear_ccx.wear_loop import RunOptions, run_wear
+
+pytestmark = pytest.mark.ccx
+
+
+def _coarse(name: str, **wear):
+    case = load_case(CASES / name)
+    return replace(case, mesh=replace(case.mesh, contact_size_mm=0.08),
+                   wear=replace(case.wear, band_step_fraction=1.0, **wear))
+
+
+def _bodies(case, ccx, work):
+    scene, pair, _ = build_scene(case)
+    model = pair.model(scene)
+    engine = CondensedEngine(ccx, Reporter())
+    return scene, model, engine.bodies(scene, model, work, PassSettings(), "the test mesh")
+
+
+def test_pitch_point_pressure_is_hertz(ccx_info, tmp_path):
+    """POM on a rigid steel gear at the pitch point: the largest nodal pressure against
+    Hertz's p0 for the line load F_n and the two flank radii (plane strain). With a
+    penalty ten times the case's: the case's 1e5 N/mm^3 is a Winkler layer about a tenth
+    as compliant as the tooth over the contact width, which lowers the peak by 2.2 %
+    (measured at this mesh; ccx's decks have the same law)."""
+    case = load_case(CASES / "seed_pom_steel.toml")
+    case = replace(case, mesh=replace(case.mesh, contact_size_mm=0.02),
+                   wear=replace(case.wear, contact_stiffness_N_per_mm3=1e6))
+    scene, model, bodies = _bodies(case, ccx_info, tmp_path)
+    geo = scene.geo
+    g_c = geo.line_of_action.g_C_mm
+    pos = Position(0, g_c, geo.pinion_roll_for_g(g_c))
+    (r,) = solve_condensed_pass(scene, model, bodies, [pos])
+    f_n = case.torque_Nmm / case.face_width_mm / geo.pinion.base_radius_mm
+    a = hertz_half_width_mm(case, geo, g_c)
+    p0 = 2.0 * f_n / (math.pi * a)
+    assert max(r.pressure.values()) == pytest.approx(p0, rel=0.02)
+    # the contact's width: nodes in contact span about the Hertz width 2a
+    xy = model.pinion.coordinates[np.searchsorted(model.pinion.node_ids,
+                                                  np.array(sorted(r.pressure)))]
+    span = float(np.max(np.hypot(*(xy[:, None, :] - xy[None, :, :]).transpose(2, 0, 1))))
+    assert span == pytest.approx(2.0 * a, rel=0.15)
+
+
+def test_contact_forces_balance_the_torque_at_every_position(ccx_info, tmp_path):
+    """The moment of the nodal contact forces about the pinion's centre equals the
+    torque at every position of a pass (the position engine's: 1e-4)."""
+    case = _coarse("seed_pom_steel.toml")
+    scene, model, bodies = _bodies(case, ccx_info, tmp_path)
+    flanks = Flanks.of(model)
+    positions = pass_positions(case, scene.geo)
+    for pos in positions:
+        torque = torque_per_width(case, scene.geo, pos.g_mm)
+        problem = ContactProblem(bodies.slave, bodies.master, placement(scene, pos.roll_rad),
+                                 torque, case.wear.contact_stiffness_N_per_mm3,
+                                 scene.geo.pinion.base_radius_mm)
+        closing = closing_angle(scene, flanks, pos.roll_rad)
+        sol = solve_contact(problem, closing + 1e-3, "test", closing_rad=closing)
+        xy = bodies.slave.xy + sol.slave_displacement
+        moment = float(np.sum(xy[:, 0] * sol.slave_force[:, 1] - xy[:, 1] * sol.slave_force[:, 0]))
+        assert -moment == pytest.approx(torque, rel=2e-3)
+        # and the linear rim's own balance to round-off
+        assert -float(bodies.slave.rotation_mode @ sol.slave_force.ravel()) == pytest.approx(
+            torque, rel=1e-6)
+        p = nodal_pressure(sol.slave_force, bodies.slave.normals, bodies.weights)
+        assert np.sum(p * bodies.weights) == pytest.approx(
+            torque / scene.geo.pinion.base_radius_mm, rel=0.08)
+
+
+def _one_pass(case, ccx, work: Path):
+    """One pass of the position engine and of the condensed one, on the same mesh."""
+    scene, pair, _ = build_scene(case)
+    model = pair.model(scene)
+    positions = pass_positions(case, scene.geo)
+    ccx_results = solve_pass(scene, model, positions, work / "positions", ccx,
+                             PassSettings(jobs=2))
+    bodies = CondensedEngine(ccx, Reporter()).bodies(scene, model, work / "condensed",
+                                                     PassSettings(), "test")
+    mine = solve_condensed_pass(scene, model, bodies, positions)
+    return scene, pair, ccx_results, mine
+
+
+@pytest.mark.parametrize("name", ["seed_pom_steel.toml", "pom_pa66_17x34.toml"])
+def test_one_pass_against_the_position_engine(name, ccx_info, tmp_path):
+    """Loaded angle within 0.1 %, largest pressure within 2 % at every position, and the
+    wear rate of each wearing flank within 1 % (band relative L2) of ccx's solve of the
+    same positions (coarse mesh: contact 0.08 mm, positions a half-width apart)."""
+    from gearwear_ccx.engines.fields import wear_rates
+
+    case = _coarse(name)
+    scene, pair, ccx_results, mine = _one_pass(case, ccx_info, tmp_path)
+    for theirs, ours in zip(ccx_results, mine, strict=True):
+        assert ours.angle_rad == pytest.approx(theirs.angle_rad, rel=1e-3)
+        assert max(ours.pressure.values()) == pytest.approx(max(theirs.pressure.values()),
+                                                            rel=0.02)
+    geo = scene.geo
+    _, ref_rates = wear_rates(scene, pair, ccx_results)
+    _, rates = wear_rates(scene, pair, mine)
+    assert set(rates) == ({"pinion", "gear"} if case.gear_wears else {"pinion"})
+    for role, rate in rates.items():
+        body = getattr(pair, role)
+        from gearwear_ccx.profiles import band_weights
+        g, band = band_weights(scene, body, 0 if role == "gear" else
+                               pair.model(scene).reference_chain)
+        err = profile_errors(geo, g, rate.per_cycle_mm, g, ref_rates[role].per_cycle_mm, band)
+        assert err["relative_l2_band"] < 0.01, (role, err)
+
+
+def test_condensed_run_records_exports_and_solves(ccx_info, tmp_path):
+    """A condensed Model 1: ccx runs are the exports (one per mesh: the gear is rigid),
+    history.csv has the contact solves and their Newton iterations, and the summary names
+    the engine."""
+    case = _coarse("seed_pom_steel.toml", engine="condensed")
+    summary = run_wear(case, RunOptions(cycle_increment=case.cycles // 2), tmp_path, ccx_info)
+    history = pd.read_csv(tmp_path / "history.csv")
+    positions = len(pass_positions(case, pair_geometry(case.pair)))
+    assert history["ccx_runs"].tolist() == [2, 2]  # the export and the BDM's run
+    assert history["positions"].min() >= positions - 1
+    assert (history["iterations"] >= 3 * history["positions"]).all()
+    assert summary.settings["wear"]["engine"] == "condensed"
+    assert json.loads((tmp_path / "summary.json").read_text())["ccx_runs"] == 4
+
+
+def test_flanks_that_do_not_meet_name_the_position(ccx_info, tmp_path):
+    """A roll angle far outside the path of contact: one clear error, not a hang."""
+    case = _coarse("seed_pom_steel.toml")
+    scene, model, bodies = _bodies(case, ccx_info, tmp_path)
+    roll = scene.geo.pinion_roll_for_g(scene.geo.line_of_action.g_A_mm) - 0.5
+    with pytest.raises(ContactSolveError, match=r"pass 7, position 0 \(g = 1\.000 mm\).*do "
+                                                r"not meet"):
+        solve_condensed_pass(scene, model, bodies, [Position(0, 1.0, roll)], label="pass 7")
+
+
+def test_an_export_ccx_refuses_keeps_the_finished_cycles(tmp_path):
+    """ccx fails the second update's export: exit 1, one line naming the step and the
+    mesh, and the first update's results stay in the folder to resume from."""
+    text = (CASES / "seed_pom_steel.toml").read_text()
+    text = text.replace("contact_size_mm = 0.045", "contact_size_mm = 0.08")
+    text += '\n[wear]\nengine = "condensed"\ncycle_increments = [250_000]\n'
+    case = tmp_path / "coarse.toml"
+    case.write_text(text)
+    fake = install(tmp_path / "fake")
+    control = write_control(tmp_path / "control.json", [
+        {"match": "cycle_002/stiffness_pinion", "mode": "exit201"}])
+    out = tmp_path / "run"
+    res = subprocess.run([sys.executable, "-m", "gearwear_ccx.cli", "run", str(case),
+                          "--out", str(out), "--ccx", str(fake)], capture_output=True,
+                         text=True, env={**os.environ, "FAKE_CCX_CONTROL": str(control)},
+                         timeout=600)
+    assert res.returncode == 1, res.stderr
+    message = res.stderr.strip()
+    assert "Traceback" not in message and message.count("\n") == 0, message
+    assert "stiffness of the pinion (the mesh of cycle 2/4)" in message
+    assert "cycle 1" in message or "resume" in message or "stiffness.inp" in message
+    history = pd.read_csv(out / "dN_250000" / "history.csv")
+    assert history["cycle"].tolist() == [1]
+    assert (out / "dN_250000" / "state.npz").is_file()
