@@ -43,9 +43,8 @@ from ..scene import ContactModel, PairState, Scene, chain_xy, rotate_about
 from ..solver import CcxInfo
 from ..stiffness import condense, export_stiffness
 from ..wear import SurfaceChain, outward_normals
-from .fields import Flanks, PositionResult, angle_hint, closing_angle, wear_rates
+from .fields import Flanks, PositionResult, angle_hint, closing_angle, position_counts, wear_rates
 from .flank_contact import ContactProblem, Flank, Placement, solve_contact
-from .positions_ccx import position_counts
 from .seam import PassOutcome, PassSettings
 
 # the rigid start overlaps the flanks by this share of the expected elastic angle

@@ -30,6 +30,7 @@ from ..wear import (
     pressure_slide_integral,
     project_on_polyline,
 )
+from .seam import PassCounts
 
 
 class ContactState(Protocol):
@@ -273,6 +274,23 @@ def wear_rates(scene: Scene, pair: PairState, states: Sequence[ContactState]
     return field, rates
 
 
+def position_counts(scene: Scene, results: list[PositionResult], ccx_runs: int,
+                    ccx_wall_s: float) -> PassCounts:
+    """The history row's counts of a pass of positions (``ccx_runs``, ``ccx_wall_s``:
+    the pass's own ccx work, the solves or the exports)."""
+    g_c = scene.geo.line_of_action.g_C_mm
+    at_c = min(results, key=lambda r: abs(r.position.g_mm - g_c))
+    return PassCounts(
+        steps=len(results), ccx_runs=ccx_runs, ccx_wall_s=ccx_wall_s,
+        iterations=sum(r.iterations for r in results),
+        retries=sum(r.attempts > 1 for r in results),
+        max_pressure_MPa=max(max(r.pressure.values(), default=0.0) for r in results),
+        mean_angle_mrad=float(np.mean([r.angle_rad for r in results]) * 1e3),
+        flank_gap_mm=at_c.closing_rad * scene.geo.pinion.base_radius_mm,
+        slowest_run_s=max(r.wall_s for r in results),
+        largest_elastic_angle_rad=largest_elastic_angle(results))
+
+
 __all__ = ["BEHIND_TOLERANCE_MM", "ContactState", "Flanks", "PositionResult", "angle_hint",
            "closing_angle", "gear_pass_fields", "largest_elastic_angle", "pass_fields",
-           "reference_wear_rate", "wear_rates"]
+           "position_counts", "reference_wear_rate", "wear_rates"]

@@ -31,15 +31,16 @@ from ..results import read_dat_nodes, read_frd
 from ..scene import ContactModel, PairState, Scene, rotate_about
 from ..solver import CcxInfo, SolverDivergence, SolverTimeout, run_ccx
 from .ccx_pressure import FlankPressure
+from .condensed import CondensedEngine, solve_condensed_pass
 from .fields import (
     Flanks,
     PositionResult,
     angle_hint,
     closing_angle,
-    largest_elastic_angle,
+    position_counts,
     wear_rates,
 )
-from .seam import PassCounts, PassOutcome, PassSettings
+from .seam import PassOutcome, PassSettings
 
 # The contact step closes the gap with a prescribed angle; too small an angle leaves it
 # open and the load step singular, too large only costs iterations. On divergence the
@@ -209,23 +210,6 @@ def solve_pass(scene: Scene, model: ContactModel, positions: list[Position], wor
     return [solved[p.index] for p in positions]
 
 
-def position_counts(scene: Scene, results: list[PositionResult], ccx_runs: int,
-                    ccx_wall_s: float) -> PassCounts:
-    """The history row's counts of a pass of positions (``ccx_runs``, ``ccx_wall_s``:
-    the pass's own ccx work, the solves or the exports)."""
-    g_c = scene.geo.line_of_action.g_C_mm
-    at_c = min(results, key=lambda r: abs(r.position.g_mm - g_c))
-    return PassCounts(
-        steps=len(results), ccx_runs=ccx_runs, ccx_wall_s=ccx_wall_s,
-        iterations=sum(r.iterations for r in results),
-        retries=sum(r.attempts > 1 for r in results),
-        max_pressure_MPa=max(max(r.pressure.values(), default=0.0) for r in results),
-        mean_angle_mrad=float(np.mean([r.angle_rad for r in results]) * 1e3),
-        flank_gap_mm=at_c.closing_rad * scene.geo.pinion.base_radius_mm,
-        slowest_run_s=max(r.wall_s for r in results),
-        largest_elastic_angle_rad=largest_elastic_angle(results))
-
-
 @dataclass(frozen=True)
 class PositionEngine:
     """Independent static positions from A to E, each a ccx run, staggered from pass to
@@ -252,13 +236,32 @@ class PositionEngine:
                                    cycle_offset(cycle, case.wear.stagger_positions))
         flank = FlankPressure.of(scene, model, work / "stiffness", self.ccx,
                                  f"the mesh of {label}", settings.threads, settings.timeout_s)
+        exports, export_s = 1, flank.ccx_wall_s
+        if hint is None:  # the first pass: start angles from the condensed flanks
+            hint, n, t = _condensed_hint(scene, model, positions, work, self.ccx, settings,
+                                         label)
+            exports, export_s = exports + n, export_s + t
         results = solve_pass(scene, model, positions, work, self.ccx, settings, self.report,
                              label, hint, flank)
         field, rates = wear_rates(scene, pair, results)
-        counts = position_counts(scene, results, 1 + sum(r.attempts for r in results),
-                                 flank.ccx_wall_s + sum(r.wall_s for r in results))
+        counts = position_counts(scene, results, exports + sum(r.attempts for r in results),
+                                 export_s + sum(r.wall_s for r in results))
         return PassOutcome(field, rates, angle_hint(results), counts)
 
 
-__all__ = ["RETRY_LADDER", "START_ANGLE_MARGIN", "PositionEngine", "position_counts",
-           "solve_pass", "solve_position"]
+def _condensed_hint(scene: Scene, model: ContactModel, positions: list[Position], work: Path,
+                    ccx: CcxInfo, settings: PassSettings, label: str
+                    ) -> tuple[tuple[np.ndarray, np.ndarray], int, float]:
+    """(g, elastic angle) of the pass solved on the condensed flanks, the exports it took
+    and their ccx time: where a first pass starts its contact steps. ccx keeps a
+    position's contact pairing from the end of its closing step, so a start far past the
+    loaded angle leaves its answer there: the stiffness estimate's start (5 times the
+    loaded angle of the POM/PA66 pair) left it 0.5-2.5 % off the angle it reaches from a
+    start near it (benchmarks/RESULTS.md)."""
+    engine = CondensedEngine(ccx, Reporter())
+    bodies = engine.bodies(scene, model, work / "predictor", settings, f"the mesh of {label}")
+    results = solve_condensed_pass(scene, model, bodies, positions)
+    return angle_hint(results), bodies.exports, bodies.export_s
+
+
+__all__ = ["RETRY_LADDER", "START_ANGLE_MARGIN", "PositionEngine", "solve_pass", "solve_position"]
