@@ -1,14 +1,15 @@
 """The converged reference of the seed case: the wear profile after N = 1e6 cycles with a
 fine contact mesh, close positions and a small cycle increment, kept in the repository
-(benchmarks/data/seed_reference.csv + .json) so the speed study and the tests compare
+(benchmarks/data/seed_reference.csv + .json) so the speed studies and the tests compare
 against it without recomputing it.
 
     .venv/bin/python benchmarks/seed_reference.py [--out runs/seed_reference]
 
-Settings (each a step finer than the default in the levers that decide the error):
-contact mesh 0.025 mm (default 0.05), positions 0.5 half-widths apart (default 0.75),
-dN = N/40 (Model 2: N/10). How far each lever still is from convergence is measured by
-benchmarks/speed_vs_error.py (one step coarser in each lever alone).
+Solved by the condensed engine (the contact on flanks condensed from ccx's stiffness,
+checked against ccx's positions in benchmarks/condensed_vs_positions.md), which makes
+settings well past the default affordable: contact mesh 0.02 mm (default 0.045),
+positions 0.25 half-widths apart (default 0.5), dN = N/80 (Model 2: N/10). How far each
+lever still is from it is measured by benchmarks/condensed_defaults.py.
 """
 
 from __future__ import annotations
@@ -29,14 +30,20 @@ from gearwear_ccx.solver import find_ccx
 from gearwear_ccx.wear_loop import RunOptions, run_wear
 
 HERE = Path(__file__).resolve().parent
-REFERENCE_CONTACT_SIZE_MM = 0.025
-REFERENCE_BAND_STEP = 0.5
-REFERENCE_UPDATES = 40
+REFERENCE_CONTACT_SIZE_MM = 0.02
+REFERENCE_BAND_STEP = 0.25
+REFERENCE_UPDATES = 80
+REFERENCE_ENGINE = "condensed"
 
 
 def reference_case(case):
+    from gearwear_ccx.case import DEFAULT_BDM, DEFAULT_QUADRATURE
+
     return replace(case, mesh=replace(case.mesh, contact_size_mm=REFERENCE_CONTACT_SIZE_MM),
-                   wear=replace(case.wear, band_step_fraction=REFERENCE_BAND_STEP))
+                   wear=replace(case.wear, band_step_fraction=REFERENCE_BAND_STEP,
+                                engine=REFERENCE_ENGINE,
+                                quadrature=DEFAULT_QUADRATURE[REFERENCE_ENGINE],
+                                bdm_solver=DEFAULT_BDM[REFERENCE_ENGINE]))
 
 
 def main() -> None:
@@ -48,8 +55,7 @@ def main() -> None:
     ccx = find_ccx(None, os.environ)
     dn = case.cycles // REFERENCE_UPDATES
     t0 = time.perf_counter()
-    s = run_wear(case, RunOptions(cycle_increment=dn, jobs=args.jobs), Path(args.out), ccx,
-                 progress=print)
+    s = run_wear(case, RunOptions(cycle_increment=dn, jobs=args.jobs), Path(args.out), ccx)
     wall = time.perf_counter() - t0
     prof = pd.read_csv(Path(args.out) / "wear.csv")
     prof = prof[prof["chain"] == 0].sort_values("arc_length_mm")

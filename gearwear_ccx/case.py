@@ -85,6 +85,7 @@ class WearSettings:
     smoothing_passes: int = 1
     smoothing: str = "binomial"  # damps node-to-node waves; "neighbours": seed eq. 6
     band_step_fraction: float = 0.75  # positions: band moves this many half-widths
+    #                                   (a case that does not set it: by engine)
     stagger_positions: bool = True  # shift the position grid from cycle to cycle
     quadrature: str = "transport"  # or "prepomax"
     rigid_master: str = "auto"  # "auto": rigid if E_gear >= 20 E_pinion; "yes" / "no"
@@ -257,6 +258,10 @@ DEFAULT_QUADRATURE = {"positions": "transport", "rotating": "prepomax",
 # milliseconds of contact, solves the same problem in scipy (0.06 s against ccx's 0.4 s
 # on the seed mesh, the same displacements to the .frd's digits: tests/test_bdm.py)
 DEFAULT_BDM = {"positions": "ccx", "rotating": "ccx", "condensed": "scipy"}
+# the positions' spacing of each engine when the case does not choose, in Hertz
+# half-widths: 0.75 for ccx's positions (benchmarks/RESULTS.md, round 2); closer for the
+# condensed engine, whose positions cost milliseconds (benchmarks/condensed_defaults.md)
+DEFAULT_BAND_STEP = {"positions": 0.75, "rotating": 0.75, "condensed": 0.5}
 
 SCHEMA: dict[str, dict[str, tuple[Checker, Any]]] = {
     "pair": {
@@ -300,7 +305,7 @@ SCHEMA: dict[str, dict[str, tuple[Checker, Any]]] = {
         "cycle_increments": (_int_list, ()),
         "smoothing_passes": (_integer(0, 1000), 1),
         "smoothing": (_string(("neighbours", "binomial")), "binomial"),
-        "band_step_fraction": (_number(0.05, 4.0), 0.75),
+        "band_step_fraction": (_number(0.05, 4.0), None),  # None: by engine
         "stagger_positions": (_boolean, True),
         "quadrature": (_string(("transport", "prepomax")), None),  # None: by engine
         "rigid_master": (_rigid, "auto"),
@@ -434,6 +439,8 @@ def _wear_section(where: str, data: Mapping[str, Any], cycles: int | None) -> di
         wear["quadrature"] = DEFAULT_QUADRATURE[wear["engine"]]
     if wear["bdm_solver"] is None:
         wear["bdm_solver"] = DEFAULT_BDM[wear["engine"]]
+    if wear["band_step_fraction"] is None:
+        wear["band_step_fraction"] = DEFAULT_BAND_STEP[wear["engine"]]
     for dn in wear["cycle_increments"]:
         if cycles is not None and cycles % dn:
             raise _fail(where, "wear.cycle_increments",

@@ -41,6 +41,8 @@ class CycleRecord:
     quality_after: float = float("nan")
     max_position_wall_s: float = float("nan")  # the slowest position (sets ccx's time limit)
     tooth_deflection_mm: float = float("nan")  # largest r_b1 x elastic angle over the pass
+    contact_s: float = float("nan")  # wall time of the pass's contact solves (positions /
+    #                                  iterations above: the solves, their Newton iterations)
     # the gear's flank when it wears (two-body wear), as the pinion's above
     gear_max_wear_mm: float = float("nan")
     gear_mean_wear_mm: float = float("nan")

@@ -66,6 +66,7 @@ class CondensedBodies:
     exports: int  # ccx runs
     export_s: float
     condense_s: float
+    slowest_export_s: float  # the basis of the next pass's ccx time limit
 
 
 def _arcs(chains: list[SurfaceChain], xy: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
@@ -155,12 +156,11 @@ class CondensedEngine:
                what: str) -> CondensedBodies:
         """Export and condense the pinion (and an elastic gear) of this mesh."""
         case = scene.case
-        exports, export_s, condense_s = 0, 0.0, 0.0
         ids, xy, faces, normals = _chains_flank(model.pinion, model.slave_chains, True)
         stiffness = export_stiffness(case, model.pinion, "pinion", model.rotation_node,
                                      work / "stiffness_pinion", self.ccx, what,
                                      settings.threads, settings.timeout_s)
-        exports, export_s = 1, stiffness.wall_s
+        exports, export_s, condense_s, slowest = 1, stiffness.wall_s, 0.0, stiffness.wall_s
         condensed = condense(stiffness, ids, what)
         condense_s += condensed.wall_s
         slave = Flank(ids, xy, faces, normals, condensed.compliance, condensed.rotation_mode)
@@ -174,6 +174,7 @@ class CondensedEngine:
                                         work / "stiffness_gear", self.ccx, what,
                                         settings.threads, settings.timeout_s)
                 exports, export_s = exports + 1, export_s + gear.wall_s
+                slowest = max(slowest, gear.wall_s)
                 g_condensed = condense(gear, m_ids, what)
                 condense_s += g_condensed.wall_s
                 cached = Flank(m_ids, m_xy, m_segs, m_normals, g_condensed.compliance)
@@ -184,7 +185,7 @@ class CondensedEngine:
         s_arc, s_chain = _arcs(model.slave_chains, xy)
         m_arc, m_chain = _arcs(model.master_chains, m_xy)
         return CondensedBodies(slave, master, shape_weights(xy, faces), s_arc, m_arc,
-                               s_chain, m_chain, exports, export_s, condense_s)
+                               s_chain, m_chain, exports, export_s, condense_s, slowest)
 
     def run_pass(self, scene: Scene, pair: PairState, cycle: int, work: Path, label: str,
                  hint: tuple[np.ndarray, np.ndarray] | None, settings: PassSettings
@@ -197,7 +198,8 @@ class CondensedEngine:
         results = solve_condensed_pass(scene, model, bodies, positions, self.report, label,
                                        hint)
         field_, rates = wear_rates(scene, pair, results)
-        counts = position_counts(scene, results, bodies.exports, bodies.export_s)
+        counts = position_counts(scene, results, bodies.exports, bodies.export_s,
+                                 bodies.slowest_export_s)
         return PassOutcome(field_, rates, angle_hint(results), counts)
 
 
@@ -280,7 +282,8 @@ def _carried_start(scene: Scene, bodies: CondensedBodies, previous, pos: Positio
                      lambda g: float(np.hypot(g, r_b1)))
     f_s = _carried(sol.slave_force, bodies.slave_arc, bodies.slave_chain, shift_s)
     moment = float(slave.rotation_mode @ f_s.ravel())
-    if moment >= 0.0:  # nothing carried over that resists the torque
+    before = float(slave.rotation_mode @ sol.slave_force.ravel())
+    if moment >= 0.5 * before:  # carried off the flank's end: start rigidly instead
         return None
     scale = -torque / moment
     f_m = np.zeros_like(master.xy)

@@ -275,9 +275,9 @@ def wear_rates(scene: Scene, pair: PairState, states: Sequence[ContactState]
 
 
 def position_counts(scene: Scene, results: list[PositionResult], ccx_runs: int,
-                    ccx_wall_s: float) -> PassCounts:
-    """The history row's counts of a pass of positions (``ccx_runs``, ``ccx_wall_s``:
-    the pass's own ccx work, the solves or the exports)."""
+                    ccx_wall_s: float, slowest_ccx_s: float) -> PassCounts:
+    """The history row's counts of a pass of positions (``ccx_runs``, ``ccx_wall_s``,
+    ``slowest_ccx_s``: the pass's own ccx work, the solves or the exports)."""
     g_c = scene.geo.line_of_action.g_C_mm
     at_c = min(results, key=lambda r: abs(r.position.g_mm - g_c))
     return PassCounts(
@@ -287,7 +287,7 @@ def position_counts(scene: Scene, results: list[PositionResult], ccx_runs: int,
         max_pressure_MPa=max(max(r.pressure.values(), default=0.0) for r in results),
         mean_angle_mrad=float(np.mean([r.angle_rad for r in results]) * 1e3),
         flank_gap_mm=at_c.closing_rad * scene.geo.pinion.base_radius_mm,
-        slowest_run_s=max(r.wall_s for r in results),
+        slowest_run_s=slowest_ccx_s, contact_s=sum(r.wall_s for r in results),
         largest_elastic_angle_rad=largest_elastic_angle(results))
 
 

@@ -346,6 +346,8 @@ def _solve_from(problem: ContactProblem, start_angle_rad: float, where: str,
     faces, iterations = None, 0
     for _ in range(WIDENINGS):
         faces, m_nodes = _window(problem, state, reach_mm, faces)
+        if faces.size == 0 and _turn_into_reach(problem, state, reach_mm):
+            faces, m_nodes = _window(problem, state, reach_mm, faces)
         if faces.size == 0 or m_nodes.size < 2:
             raise ContactSolveError(
                 f"{where}: no part of the pinion's flank comes near the gear's at the start "
@@ -549,6 +551,24 @@ def _newton_step(problem: ContactProblem, state: _State, pts: _Points, s_dofs: n
         f_new_m = rot_m.T @ (pts.force_m.ravel() + df[n_s:])
         v_step = master.compliance[:, m_dofs] @ f_new_m - state.v.ravel()
     return _Step(d_theta, u_new - state.u.ravel(), v_step)
+
+
+def _turn_into_reach(problem: ContactProblem, state: _State, reach_mm: float) -> bool:
+    """A start short of the master by more than ``reach_mm`` everywhere: turn the pinion
+    on rigidly until its nearest node comes within half of it (False: nothing on the
+    flank approaches the master when it turns)."""
+    slave = problem.slave
+    placed = _placed_master(problem, state.v)
+    gap, seg, _ = placed.gaps(slave.xy + state.u)
+    mode = slave.rotation_mode.reshape(-1, 2)
+    rate = -np.einsum("ij,ij->i", mode, placed.normals[seg])
+    ok = np.isfinite(gap) & (rate > 0.0)
+    if not np.any(ok):
+        return False
+    d_theta = float(np.min((gap[ok] - 0.5 * reach_mm) / rate[ok]))
+    state.theta += d_theta
+    state.u = state.u + d_theta * mode
+    return True
 
 
 def _close_rigidly(problem: ContactProblem, kernel: _Kernel, s_nodes: np.ndarray,

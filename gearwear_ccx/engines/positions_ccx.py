@@ -245,7 +245,8 @@ class PositionEngine:
                              label, hint, flank)
         field, rates = wear_rates(scene, pair, results)
         counts = position_counts(scene, results, exports + sum(r.attempts for r in results),
-                                 export_s + sum(r.wall_s for r in results))
+                                 export_s + sum(r.wall_s for r in results),
+                                 max(r.wall_s for r in results))
         return PassOutcome(field, rates, angle_hint(results), counts)
 
 

@@ -351,7 +351,7 @@ def rotating_counts(scene: Scene, result: RotatingPassResult) -> PassCounts:
         max_pressure_MPa=max(max(s.pressure.values(), default=0.0) for s in states),
         mean_angle_mrad=float(np.mean([s.angle_rad for s in states]) * 1e3),
         flank_gap_mm=result.gap_closing_at_c_rad * scene.geo.pinion.base_radius_mm,
-        slowest_run_s=result.run.wall_s,
+        slowest_run_s=result.run.wall_s, contact_s=result.run.wall_s,
         # the rigid closing is solved at A only: the elastic angle against A's
         largest_elastic_angle_rad=max(s.angle_rad for s in states) - result.closing_rad)
 

@@ -57,6 +57,7 @@ class PassCounts:
     mean_angle_mrad: float  # the pinion's rotation under the torque, mean over the pass
     flank_gap_mm: float  # rigid normal gap the wear has opened at the pitch point
     slowest_run_s: float  # wall time of the pass's slowest ccx run (the time-limit basis)
+    contact_s: float  # wall time of the contact solves (ccx's, or the condensed flanks')
     largest_elastic_angle_rad: float  # the pinion's largest elastic rotation (x r_b1: the
     #                                   tooth deflection the validity check compares)
 
