@@ -41,9 +41,10 @@ RESULTS = HERE / "life.json"
 def _coarse_seed(folder: Path) -> Path:
     """The seed case at the coarse test mesh (contact 0.08 mm, positions 1.5 half-widths
     apart, scipy BDM): the life pipeline to 0.1 module within minutes, not hours."""
-    text = (CASES / "seed_pom_steel.toml").read_text().replace(
-        "contact_size_mm = 0.045", "contact_size_mm = 0.08")
-    text += '\n[wear]\nband_step_fraction = 1.5\nbdm_solver = "scipy"\n'
+    from speed_round3 import case_text
+
+    text = case_text(CASES / "seed_pom_steel.toml", {"contact_size_mm": 0.08},
+                     {"band_step_fraction": 1.5, "bdm_solver": "scipy"})
     path = folder / "seed_coarse.toml"
     path.write_text(text)
     return path

@@ -99,24 +99,22 @@ def _toml_value(v) -> str:
 
 
 def case_text(source: Path, mesh: dict, wear: dict) -> str:
-    """The case with ``mesh`` keys set in its [mesh] table (a line the case has replaced in
-    place, the table made when it has none) and a [wear] table of ``wear`` appended (no
-    shipped case has one)."""
+    """The case with ``mesh`` and ``wear`` keys set in its [mesh] and [wear] tables (a line
+    the case has replaced in place, the table made when it has none)."""
     lines = source.read_text().splitlines()
-    if mesh and "[mesh]" not in lines:
-        lines += ["", "[mesh]"]
-    for key, value in mesh.items():
-        line = f"{key} = {_toml_value(value)}"
-        top = lines.index("[mesh]") + 1
-        end = next((i for i in range(top, len(lines)) if lines[i].startswith("[")),
-                   len(lines))
-        given = [i for i in range(top, end) if lines[i].split("=")[0].strip() == key]
-        if given:  # the seed's [mesh] sets global_size_mm
-            lines[given[0]] = line
-        else:
-            lines.insert(top, line)
-    if wear:
-        lines += ["", "[wear]"] + [f"{k} = {_toml_value(v)}" for k, v in wear.items()]
+    for table, keys in (("[mesh]", mesh), ("[wear]", wear)):
+        if keys and table not in lines:
+            lines += ["", table]
+        for key, value in keys.items():
+            line = f"{key} = {_toml_value(value)}"
+            top = lines.index(table) + 1
+            end = next((i for i in range(top, len(lines)) if lines[i].startswith("[")),
+                       len(lines))
+            given = [i for i in range(top, end) if lines[i].split("=")[0].strip() == key]
+            if given:  # e.g. the seed's [mesh] sets global_size_mm
+                lines[given[0]] = line
+            else:
+                lines.insert(top, line)
     return "\n".join(lines) + "\n"
 
 

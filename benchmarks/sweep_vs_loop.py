@@ -42,7 +42,7 @@ def coarse_case(torque_Nm: float = 16.0, k_w: float = 3.4e-6) -> str:
             .replace("torque_Nm = 16.0", f"torque_Nm = {torque_Nm!r}")
             .replace("wear_coefficient_mm3_per_Nm = 3.4e-6",
                      f"wear_coefficient_mm3_per_Nm = {k_w!r}"))
-    return text + "\n[wear]\nband_step_fraction = 1.5\n"
+    return text.replace("\n[wear]\n", "\n[wear]\nband_step_fraction = 1.5\n", 1)
 
 
 def timed(command: list[str], cwd: Path) -> dict:

@@ -84,8 +84,8 @@ class WearSettings:
     cycle_increments: tuple[int, ...] = ()  # empty: (N, N/10) - Model 1 and Model 2
     smoothing_passes: int = 1
     smoothing: str = "binomial"  # damps node-to-node waves; "neighbours": seed eq. 6
-    band_step_fraction: float = 0.75  # positions: band moves this many half-widths
-    #                                   (a case that does not set it: by engine)
+    band_step_fraction: float = 0.5  # positions: band moves this many half-widths
+    #                                  (a case that does not set it: by engine)
     stagger_positions: bool = True  # shift the position grid from cycle to cycle
     quadrature: str = "transport"  # or "prepomax"
     rigid_master: str = "auto"  # "auto": rigid if E_gear >= 20 E_pinion; "yes" / "no"
@@ -98,8 +98,8 @@ class WearSettings:
     friction_coefficient: float = 0.0  # Coulomb mu, in the normal load (see positions.py)
     min_element_quality: float = 0.05  # stop when the worn mesh's scaled Jacobian drops below
     max_roughness: float = 100.0  # stop when the applied wear's roughness rises past this
-    bdm_solver: str = "ccx"  # "ccx": the BDM step as a CalculiX deck; "scipy": same solve
-    #                          (a case that does not set it: by engine, DEFAULT_BDM)
+    bdm_solver: str = "scipy"  # "ccx": the BDM step as a CalculiX deck; "scipy": the same
+    #                            solve (a case that does not set it: by engine, DEFAULT_BDM)
     # re-mesh the worn pair from its outline when the wear since the last mesh exceeds
     # this many contact element sizes, or the moved mesh's lowest scaled Jacobian falls
     # below remesh_quality times the fresh mesh's (see update.py)
@@ -107,11 +107,13 @@ class WearSettings:
     remesh_quality: float = 0.6
     # --dN auto: no update wears a node deeper than this many contact element sizes
     max_update_wear_elements: float = 0.5
-    # how a pass is solved: "positions" (independent static mesh positions, frictionless,
-    # friction in the normal load) or "rotating" (the seed's model: one ccx run turning the
-    # pair through the mesh in rotating_increments increments with Coulomb friction; 120 is
-    # 0.9-1.05 % in the band from 240, 60 is 3.7 %: docs/method.md)
-    engine: str = "positions"
+    # how a pass is solved: "condensed" (ccx's stiffness once per mesh, the positions'
+    # contact on the condensed flanks: docs/method.md), "positions" (ccx solves every
+    # static mesh position: the reference; frictionless, friction in the normal load) or
+    # "rotating" (the seed's model: one ccx run turning the pair through the mesh in
+    # rotating_increments increments with Coulomb friction; 120 is 0.9-1.05 % in the band
+    # from 240, 60 is 3.7 %)
+    engine: str = "condensed"
     rotating_increments: int = 120
 
 
@@ -319,7 +321,7 @@ SCHEMA: dict[str, dict[str, tuple[Checker, Any]]] = {
         "remesh_wear_elements": (_number(0.0, lo_open=True), 3.0),
         "remesh_quality": (_number(0.0, 1.0), 0.6),
         "max_update_wear_elements": (_number(0.0, lo_open=True), 0.5),
-        "engine": (_string(ENGINES), "positions"),
+        "engine": (_string(ENGINES), "condensed"),
         "rotating_increments": (_integer(MIN_ROTATING_INCREMENTS, 100_000), 120),
     },
     "material": {

@@ -110,7 +110,7 @@ def run_wear(case: Case, opts: RunOptions, out_dir: Path, ccx: CcxInfo,
                          f"{case.cycles} cycles; use a divisor")
     size = check_size(case, opts.allow_large)
     check_load(case)
-    with (_position_executor(opts.scheduler, report) as executor,
+    with (_position_executor(opts.scheduler, case.wear.engine, report) as executor,
           RunFolder.open(out_dir, run_fingerprint(case, plan.fingerprint),
                          opts.resume) as folder):
         scene, pair, pm = build_scene(case)
@@ -234,10 +234,18 @@ def _update(run: _Run, state: RunState, rates: dict[str, WearRate], dn: int,
 
 
 @contextmanager
-def _position_executor(scheduler: str | None, report: Reporter) -> Iterator[Executor | None]:
+def _position_executor(scheduler: str | None, engine: str, report: Reporter
+                       ) -> Iterator[Executor | None]:
     """The executor of the Dask cluster at ``scheduler`` (a task per position; ccx and this
-    package installed on its workers, the run folder's path writable there), else None."""
+    package installed on its workers, the run folder's path writable there), else None.
+    The condensed engine's positions take milliseconds: they are solved here."""
     if not scheduler:
+        yield None
+        return
+    if engine == "condensed":
+        report.note(f"--scheduler {scheduler}: the condensed engine solves its positions "
+                    "here, in milliseconds each; nothing is sent to the cluster (its "
+                    "positions go there with [wear] engine = \"positions\")")
         yield None
         return
     with dask_client(scheduler, 0) as client:

@@ -31,7 +31,7 @@ def _as_measured(case: Case) -> Case:
 
 
 def _seed(cycles: int = 300_000, **wear) -> Case:
-    case = _as_measured(load_case(CASES / "seed_pom_steel.toml"))
+    case = _as_measured(load_case(CASES / "seed_pom_steel_frictionless.toml"))
     w = replace(case.wear, band_step_fraction=1.0, **wear)
     return replace(case, cycles=cycles, wear=w)
 

@@ -62,11 +62,12 @@ def test_adaptive_run_lands_on_n_and_grows_its_increments(tmp_path):
     import sys
 
     import pandas as pd
+    from _cases import with_wear
     from _paths import CASES
 
     text = (CASES / "seed_pom_steel.toml").read_text()
     text = text.replace("contact_size_mm = 0.045", "contact_size_mm = 0.08")
-    text += '\n[wear]\nband_step_fraction = 1.5\nbdm_solver = "scipy"\n'
+    text = with_wear(text, 'band_step_fraction = 1.5\nbdm_solver = "scipy"')
     case = tmp_path / "auto.toml"
     case.write_text(text)
     res = subprocess.run([sys.executable, "-m", "gearwear_ccx.cli", "run", str(case), "--out",

@@ -2,6 +2,7 @@
 no traceback (issue 5's list; the case-file keys are covered in test_case.py)."""
 
 import pytest
+from _cases import with_wear
 from _paths import CASES
 from click.testing import CliRunner
 
@@ -14,7 +15,7 @@ def _case(tmp_path, old=None, new=None, extra=""):
     text = SEED if old is None else SEED.replace(old, new)
     assert old is None or old in SEED
     path = tmp_path / "case.toml"
-    path.write_text(text + extra)
+    path.write_text(with_wear(text, extra) if extra else text)
     return str(path)
 
 
@@ -59,7 +60,7 @@ def test_bad_case_through_run(tmp_path, old, new, needles):
 def test_cycle_increment_not_dividing(tmp_path):
     res = invoke("run", _case(tmp_path), "--out", tmp_path / "o", "--dN", "300000")
     _check(res, "--dN 300000", "divide")
-    res = invoke("run", _case(tmp_path, extra="\n[wear]\ncycle_increments = [300_000]\n"),
+    res = invoke("run", _case(tmp_path, extra="cycle_increments = [300_000]"),
                  "--out", tmp_path / "o")
     _check(res, "wear.cycle_increments", "does not divide")
     res = invoke("run", _case(tmp_path), "--out", tmp_path / "o", "--dN", "lots")

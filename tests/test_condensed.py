@@ -19,6 +19,7 @@ from pathlib import Path
 import numpy as np
 import pandas as pd
 import pytest
+from _cases import with_wear
 from _paths import CASES
 from fake_ccx import install, write_control
 
@@ -191,7 +192,7 @@ def test_an_export_ccx_refuses_keeps_the_finished_cycles(tmp_path):
     mesh, and the first update's results stay in the folder to resume from."""
     text = (CASES / "seed_pom_steel.toml").read_text()
     text = text.replace("contact_size_mm = 0.045", "contact_size_mm = 0.08")
-    text += '\n[wear]\nengine = "condensed"\ncycle_increments = [250_000]\n'
+    text = with_wear(text, 'engine = "condensed"\ncycle_increments = [250_000]')
     case = tmp_path / "coarse.toml"
     case.write_text(text)
     fake = install(tmp_path / "fake")

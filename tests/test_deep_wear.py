@@ -13,14 +13,11 @@ from _paths import CASES
 
 from gearwear_ccx.case import load_case
 from gearwear_ccx.engines import PassSettings
-from gearwear_ccx.engines.positions_ccx import solve_pass
 from gearwear_ccx.mesh import mesh_pair
-from gearwear_ccx.positions import pass_positions
 from gearwear_ccx.profiles import band_weights, relative_l2
 from gearwear_ccx.scene import build_scene
 from gearwear_ccx.solver import find_ccx
 from gearwear_ccx.update import CcxSettings, apply_wear
-from gearwear_ccx.wear_loop import reference_wear_rate
 
 pytestmark = pytest.mark.ccx
 HERE = os.path.dirname(__file__)
@@ -32,9 +29,12 @@ def ccx():
 
 
 def _pass_rate(scene, pair, work, ccx):
-    positions = pass_positions(scene.case, scene.geo)
-    results = solve_pass(scene, pair.model(scene), positions, work, ccx, PassSettings())
-    return reference_wear_rate(scene, pair, results)[1]
+    """The pinion's wear rate of a first pass over ``pair`` (the default engine)."""
+    from gearwear_ccx.engines import engine_for
+    from gearwear_ccx.progress import Reporter
+
+    engine = engine_for(scene.case, ccx, Reporter())
+    return engine.run_pass(scene, pair, 1, work, "pass", None, PassSettings()).rates["pinion"]
 
 
 def _band_change(scene, pair, rate_a, rate_b):
@@ -67,7 +67,8 @@ def seed_passes(ccx, tmp_path_factory):
 
 def test_remeshing_an_unworn_tooth_keeps_the_wear_rate(seed_passes, ccx, tmp_path):
     """The unworn pair meshed again through the re-mesh path (contact pieces as splines
-    through points moved by 1e-8 mm): the next pass's wear rate within 0.5 % in the band."""
+    through points moved by 1e-8 mm): the next pass's wear rate within 0.5 % in the band
+    (measured 0.107 %)."""
     scene, pair, rate0, *_ = seed_passes
 
     def nudged(points):
@@ -85,12 +86,13 @@ def test_remeshing_an_unworn_tooth_keeps_the_wear_rate(seed_passes, ccx, tmp_pat
 def test_remeshing_a_worn_tooth_against_the_bdm_mesh(seed_passes):
     """After 10^6 cycles of wear (0.12 mm, still carried by the BDM mesh) the pair
     re-meshed from its worn outline gives the next update's wear within 1.5 % of the pass
-    on the BDM mesh (measured 1.31 % with the contact change fraction 0.02, 1.18 % with
-    ccx's own contact convergence: the issue's 1 % is missed). The difference is two
-    long waves of about 2 % of the peak in the double-contact stretches (the load split
-    between the pairs), not the outline (an outline on the BDM mesh's own polyline gives
-    1.33 %): the unworn tooth meshed at a 2 % larger contact size moves the rate by 1.09 %,
-    so 1 % is the default mesh's own mesh-to-mesh scatter (docs/life.md). The carried
+    on the BDM mesh (measured 1.47 % with the condensed engine and the equilibrium
+    pressure, mu = 0.25; 1.31 % with the position engine and ccx's CPRESS, mu = 0). The
+    difference is two long waves of about 2 % of the peak in the double-contact stretches
+    (the load split between the pairs), not the outline (an outline on the BDM mesh's
+    own polyline gave 1.33 %): the unworn tooth meshed at a 2 % larger contact size moved
+    the rate by 1.09 %, so 1 % is the default mesh's own mesh-to-mesh scatter
+    (docs/life.md; both figures of the position engine). The carried
     wear is the applied wear at the same places."""
     scene, _, _, bdm_pair, rate_bdm, remeshed, rate_remeshed = seed_passes
     change = _band_change(scene, remeshed, rate_bdm, rate_remeshed)
@@ -139,7 +141,10 @@ def test_shifted_pair_in_one_update_is_remeshed_and_finishes(tmp_path):
 def test_a_run_killed_after_a_remesh_resumes_to_the_same_wear(tmp_path):
     """Coarse shifted pair in two updates, each re-meshed; killed before cycle 2 is saved
     (its re-mesh done), resumed: the uninterrupted wear to 1e-9 mm."""
-    extra = "\n[mesh]\ncontact_size_mm = 0.06\n[wear]\nband_step_fraction = 1.5\n"
+    # (the shifted case file has no [mesh] or [wear] table); a re-mesh past 1.5 contact
+    # sizes of wear, so that both updates re-mesh
+    extra = ("\n[mesh]\ncontact_size_mm = 0.06\n[wear]\nband_step_fraction = 1.5\n"
+             "remesh_wear_elements = 1.5\n")
     case = _shifted(tmp_path, extra=extra)
     full = _gearwear("run", str(case), "--out", str(tmp_path / "full"), "--dN", "N/2",
                      "--quiet")

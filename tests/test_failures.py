@@ -9,6 +9,7 @@ import sys
 import numpy as np
 import pandas as pd
 import pytest
+from _cases import with_wear
 from _paths import CASES
 from fake_ccx import install, write_control
 
@@ -26,8 +27,8 @@ def case(tmp_path_factory):
     text = (CASES / "seed_pom_steel.toml").read_text()
     text = text.replace("cycles = 1_000_000", f"cycles = {N}")
     text = text.replace("contact_size_mm = 0.045", "contact_size_mm = 0.08")
-    text += ("\n[wear]\ncycle_increments = [100_000]\nband_step_fraction = 1.5\n"
-             "bdm_solver = \"scipy\"\n")
+    text = with_wear(text, "engine = \"positions\"\ncycle_increments = [100_000]\n"
+                     "band_step_fraction = 1.5\nbdm_solver = \"scipy\"")
     path = folder / "coarse.toml"
     path.write_text(text)
     return path
@@ -70,7 +71,9 @@ def test_a_diverging_position_walks_down_the_retry_ladder(case, fake, tmp_path):
                                          "4", "ok"]
     hist = pd.read_csv(out / "dN_100000" / "history.csv")
     assert list(hist["retries"]) == [1, 0]
-    assert hist["ccx_runs"].iloc[0] == hist["ccx_runs"].iloc[1] + 3
+    # three retries, and the first pass's export of the condensed flanks its start angles
+    # come from
+    assert hist["ccx_runs"].iloc[0] == hist["ccx_runs"].iloc[1] + 3 + 1
 
 
 @pytest.mark.ccx

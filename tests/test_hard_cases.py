@@ -96,20 +96,25 @@ def test_high_friction_follows_the_moment_balance(ccx, tmp_path):
 
 
 def test_rounded_tips_remove_the_corner_peaks(ccx, tmp_path, sharp_tips):
-    """The same three updates with sharp tips reach corner peaks of 487 MPa; rounded
-    0.25 mm the largest pressure is 229 MPa (measured)."""
+    """The same three updates with sharp tips reach corner peaks of 222 MPa; rounded
+    0.25 mm the largest pressure is 178 MPa (measured with the equilibrium pressure; ccx's
+    extrapolated CPRESS had 487 and 229 MPa: its corner overshoot was most of the
+    sharp tips' peak)."""
     summary, hist = _run("rounded-tips", ccx, tmp_path)
     _, sharp = sharp_tips
-    assert hist["max_pressure_MPa"].max() < 300.0
-    assert hist["max_pressure_MPa"].max() < 0.6 * sharp["max_pressure_MPa"].max()
+    assert hist["max_pressure_MPa"].max() < 200.0
+    assert hist["max_pressure_MPa"].max() < 0.85 * sharp["max_pressure_MPa"].max()
     assert summary.error_vs_vdi["relative_l2_band"] < 0.10  # measured 8.0 %
 
 
 def test_polymer_pair_with_an_elastic_master(ccx, tmp_path):
     summary, hist = _run("polymer-polymer", ccx, tmp_path)
     assert summary.rigid_master is False
-    # measured 10.6 % (10.9 % with ccx's own contact convergence)
-    assert summary.error_vs_vdi["relative_l2_band"] < 0.15
+    # measured 22.8 % (the position engine 21.4 %; 10.6 % before the equilibrium pressure
+    # and the condensed start angles): near A the deflected POM pinion meets the PA66 tip
+    # at the end of its contact surface, 20 % below VDI 2736 there and 16 % above it at
+    # g = 2.2 mm; from g = 3.5 mm on within 3 %
+    assert summary.error_vs_vdi["relative_l2_band"] < 0.25
     assert hist["min_scaled_jacobian"].min() > 0.1
 
 

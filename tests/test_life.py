@@ -6,6 +6,7 @@ import math
 from dataclasses import replace
 
 import pytest
+from _cases import with_wear
 from _paths import CASES
 from click.testing import CliRunner
 
@@ -123,15 +124,16 @@ def test_life_needs_no_load_cycles_but_run_does(tmp_path):
 
 @pytest.mark.ccx
 def test_coarse_life_run_against_vdi(tmp_path):
-    """The seed at a coarse mesh to a 0.03 mm limit with dN = 100k: both FE lives reached
-    and within 25 % of VDI 2736's eq. 7 (the FE wear follows it within 10-20 % on this pass,
-    see the Model 1 test): the maximum against eq. 7's maximum, the flank mean against
-    eq. 7's flank mean with one pair carrying F_n, as the one-tooth FE model does. W_m
-    shares the load between pairs: its life is twice as long (measured 2.04), the
-    factor asserted within 0.15. life.json with its keys, life.png written."""
-    text = (CASES / "seed_pom_steel.toml").read_text()
+    """The frictionless seed at a coarse mesh to a 0.03 mm limit with dN = 100k: both FE
+    lives reached. The flank mean within 15 % of eq. 7's flank mean with one pair carrying
+    F_n, as the one-tooth FE model does (measured 1.08); W_m shares the load between pairs:
+    its life 1.80 times the FE mean's (asserted within 0.15). The FE maximum outlives eq.
+    7's by 1.3-1.9 (measured 1.56): eq. 7 peaks at A, where the FE pressure, in equilibrium
+    with the torque, is lower (ccx's extrapolated CPRESS peak there had made the two
+    agree within 25 %). life.json with its keys, life.png written."""
+    text = (CASES / "seed_pom_steel_frictionless.toml").read_text()
     text = text.replace("contact_size_mm = 0.045", "contact_size_mm = 0.08")
-    text += "\n[wear]\nband_step_fraction = 1.5\nbdm_solver = \"scipy\"\n"
+    text = with_wear(text, "band_step_fraction = 1.5\nbdm_solver = \"scipy\"")
     case = tmp_path / "life.toml"
     case.write_text(text)
     out = tmp_path / "life"
@@ -144,11 +146,12 @@ def test_coarse_life_run_against_vdi(tmp_path):
                 "life_cycles_vdi_max", "life_cycles_vdi_mean", "life_cycles_vdi_mean_one_pair"):
         assert isinstance(data[key], float), key
     assert data["reached"] and data["wear_limit_mm"] == 0.03
-    assert data["life_cycles_fe_max"] == pytest.approx(data["life_cycles_vdi_max"], rel=0.25)
+    fe_over_vdi_max = data["life_cycles_fe_max"] / data["life_cycles_vdi_max"]
+    assert 1.3 < fe_over_vdi_max < 1.9  # measured 1.56
     assert data["life_cycles_fe_mean"] == pytest.approx(data["life_cycles_vdi_mean_one_pair"],
-                                                        rel=0.25)
+                                                        rel=0.15)  # measured 1.08
     shared_over_fe = data["life_cycles_vdi_mean"] / data["life_cycles_fe_mean"]
-    assert shared_over_fe == pytest.approx(2.04, abs=0.15)
+    assert shared_over_fe == pytest.approx(1.80, abs=0.15)
     assert data["life_cycles_fe_max"] < data["life_cycles_fe_mean"]
     assert data["cycles_run"] < 3_000_000  # stopped at the limit, not the cap
     assert (out / "life.png").stat().st_size > 10_000

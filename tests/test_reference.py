@@ -36,9 +36,11 @@ def reference():
 
 def test_reference_file_is_what_its_metadata_says(seed, reference):
     ref, meta = reference
-    assert meta["mesh"]["contact_size_mm"] == 0.025
-    assert meta["wear"]["band_step_fraction"] == 0.5
-    assert meta["cycle_increment"] * 40 == seed.cycles == meta["cycles"]
+    assert meta["mesh"]["contact_size_mm"] == 0.02
+    assert meta["wear"]["band_step_fraction"] == 0.25
+    assert meta["wear"]["engine"] == "condensed"
+    assert meta["wear"]["friction_coefficient"] == seed.wear.friction_coefficient == 0.25
+    assert meta["cycle_increment"] * 80 == seed.cycles == meta["cycles"]
     # its VDI column is VDI 2736 for the seed at those points, after all N cycles
     vdi = vdi_wear(seed).wear_at_g(ref["g_mm"].to_numpy())
     assert np.allclose(ref["vdi_wear_mm"], vdi, rtol=1e-6)
@@ -81,15 +83,16 @@ def test_default_model2_against_the_reference(seed, reference, tmp_path):
     assert errs["relative_l2_band"] < L2_LIMIT
     assert errs["root"] < ROOT_LIMIT
     assert errs["max_band"] < MAX_LIMIT
-    assert errs["pitch"] < 0.01  # measured 0.35 % of the band's largest wear
+    print({k: round(100 * v, 3) for k, v in errs.items()})
+    assert errs["pitch"] < 0.01
 
 
-# The issue-4 target is 2 % in the band; measured for the default (contact mesh 0.045 mm,
-# contact change fraction 0.02; benchmarks/speed_round3.py, 2026-12-17): 1.19 % in the
-# band, 3.38 % largest deviation, 3.63 % at the root, 0.39 % at the pitch point (ccx's own
-# contact convergence: 1.20, 3.37, 3.69, 0.37 %; round 2, before the re-meshing round's
-# mesh changes: 1.05, 2.88, 3.06 %). The seed's 0.05 mm mesh gives 2.16 % and fails the first.
-L2_LIMIT = 0.02
-MAX_LIMIT = 0.04
-ROOT_LIMIT = 0.04
-
+# The default (condensed engine, contact mesh 0.045 mm, positions 0.5 half-widths apart,
+# mu = 0.25) against the reference of benchmarks/seed_reference.py (the condensed engine at
+# 0.02 mm, 0.25 half-widths, dN = N/80), measured 2026-12-19: 0.98 % in the band, 1.13 %
+# largest deviation, 0.66 % at the root, 0.85 % at the pitch point. The target of issue 25
+# is 1.2 % in the band. (The position engine's default against its own reference of
+# 2026-12-17, ccx's CPRESS and mu = 0: 1.19, 3.38, 3.63, 0.39 %.)
+L2_LIMIT = 0.012
+MAX_LIMIT = 0.02
+ROOT_LIMIT = 0.02

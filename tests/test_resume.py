@@ -9,6 +9,7 @@ import time
 import numpy as np
 import pandas as pd
 import pytest
+from _cases import with_wear
 from _paths import CASES
 
 pytestmark = pytest.mark.ccx
@@ -19,7 +20,7 @@ def _case(tmp_path, cycles=300_000, name="resume-test"):
     text = text.replace('name = "seed-pom-steel"', f'name = "{name}"')
     text = text.replace("cycles = 1_000_000", f"cycles = {cycles}")
     text = text.replace("contact_size_mm = 0.045", "contact_size_mm = 0.08")  # coarse: fast
-    text += "\n[wear]\ncycle_increments = [100_000]\nband_step_fraction = 1.5\n"
+    text = with_wear(text, "cycle_increments = [100_000]\nband_step_fraction = 1.5")
     path = tmp_path / f"{name}.toml"
     path.write_text(text)
     return path

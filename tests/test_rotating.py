@@ -60,7 +60,8 @@ def test_history_counts_the_rotating_pass(model1):
     summary, out = model1
     hist = pd.read_csv(out / "history.csv")
     assert len(hist) == 1 and hist["positions"].iloc[0] == INCREMENTS
-    assert hist["ccx_runs"].iloc[0] == summary.ccx_runs == 2  # the pass and the BDM
+    # the pass, the pinion's stiffness (its equilibrium pressure) and the BDM
+    assert hist["ccx_runs"].iloc[0] == summary.ccx_runs == 3
     assert hist["iterations"].iloc[0] > 2 * INCREMENTS
     # the elastic angle of the POM pinion under the torque: 0.7 mrad at A, 2.2 at E
     assert 0.5 < hist["mean_angle_mrad"].iloc[0] < 2.5

@@ -143,7 +143,12 @@ def test_rotating_deck_equations_and_amplitudes():
 
 def test_engine_keys_and_their_defaults():
     seed = parse_case(_seed_data())
-    assert seed.wear.engine == "positions" and seed.wear.quadrature == "transport"
+    assert seed.wear.engine == "condensed" and seed.wear.quadrature == "transport"
+    assert seed.wear.band_step_fraction == 0.5 and seed.wear.bdm_solver == "scipy"
+    data = _seed_data()
+    data["wear"] = {"engine": "positions"}
+    positions = parse_case(data)
+    assert positions.wear.band_step_fraction == 0.75 and positions.wear.bdm_solver == "ccx"
     assert seed.wear.rotating_increments == 120
     data = _seed_data()
     data["wear"] = {"engine": "rotating"}
@@ -156,7 +161,8 @@ def test_engine_keys_and_their_defaults():
 
 
 REFUSED = [
-    ({"wear": {"engine": "spinning"}}, r"wear\.engine must be one of positions, rotating"),
+    ({"wear": {"engine": "spinning"}},
+     r"wear\.engine must be one of positions, rotating, condensed"),
     ({"wear": {"engine": "rotating", "rotating_increments": 5}},
      r"wear\.rotating_increments must be between 10"),
     ({"wear": {"engine": "rotating"}, "gear": {"wears": True},

@@ -11,6 +11,7 @@ import time
 import numpy as np
 import pandas as pd
 import pytest
+from _cases import with_wear
 from _paths import CASES
 
 pytestmark = pytest.mark.ccx
@@ -25,7 +26,8 @@ def _coarse_case(tmp_path):
     text = text.replace("cycles = 1_000_000", "cycles = 300_000")
     text = text.replace("contact_size_mm = 0.045", "contact_size_mm = 0.1")
     text = text.replace("global_size_mm = 1.0 ", "global_size_mm = 1.5 ")
-    text += "\n[wear]\ncycle_increments = [100_000]\nband_step_fraction = 1.5\n"
+    text = with_wear(text, "engine = \"positions\"\ncycle_increments = [100_000]\n"
+                     "band_step_fraction = 1.5")
     path = tmp_path / "crash-test.toml"
     path.write_text(text)
     return path

@@ -17,6 +17,7 @@ from pathlib import Path
 import numpy as np
 import pandas as pd
 import pytest
+from _cases import with_wear
 from _paths import CASES
 from click.testing import CliRunner
 
@@ -66,8 +67,8 @@ def test_cycle_increment_refused(text, why):
 COARSE = (SEED.replace('name = "seed-pom-steel"', 'name = "sweep-test"')
           .replace("cycles = 1_000_000", "cycles = 100_000")
           .replace("contact_size_mm = 0.045", "contact_size_mm = 0.1")
-          .replace("global_size_mm = 1.0 ", "global_size_mm = 1.5 ")
-          + "\n[wear]\nband_step_fraction = 1.5\n")
+          .replace("global_size_mm = 1.0 ", "global_size_mm = 1.5 "))
+COARSE = with_wear(COARSE, "band_step_fraction = 1.5")
 KW = "materials.POM.wear_coefficient_mm3_per_Nm"
 
 
@@ -262,9 +263,10 @@ def test_sweep_rows_and_model1_wear_proportional_to_k(k_sweep):
     assert table[KW].tolist() == COEFFICIENTS
     assert (table["status"] == "done").all() and table["message"].isna().all()
     assert (table["dN"] == "N").all()
-    # same mesh, same positions: the same ccx runs, and Model 1's wear is k_w times the
-    # same pressure-slide integral, so it scales exactly (to the 9 digits of wear.csv)
-    assert table["ccx_runs"].nunique() == 1 and table["ccx_runs"].iloc[0] >= 10
+    # same mesh, same positions: the same ccx runs (the condensed engine's one export),
+    # and Model 1's wear is k_w times the same pressure-slide integral, so it scales
+    # exactly (to the 9 digits of wear.csv)
+    assert table["ccx_runs"].nunique() == 1 and table["ccx_runs"].iloc[0] == 1
     ratio = table[KW].to_numpy() / 1.0e-6
     for col in ("max_wear_mm", "mean_wear_mm"):
         assert np.allclose(table[col] / ratio, table[col].iloc[0], rtol=1e-8, atol=0), col
@@ -369,7 +371,8 @@ def test_run_on_a_scheduler_gives_the_wear_of_local_jobs(tmp_path):
     the same to print precision, node for node."""
     from dask.distributed import LocalCluster
 
-    (tmp_path / "coarse.toml").write_text(COARSE)
+    # the position engine: its positions are what goes to the cluster
+    (tmp_path / "coarse.toml").write_text(with_wear(COARSE, 'engine = "positions"'))
     local = _gearwear("run", "coarse.toml", "--out", "local", "--dN", "N", "--quiet",
                       cwd=tmp_path)
     assert local.returncode == 0, local.stderr
@@ -389,7 +392,7 @@ def test_run_on_a_scheduler_gives_the_wear_of_local_jobs(tmp_path):
 
 
 def test_run_with_an_unreachable_scheduler_exits_2(tmp_path):
-    (tmp_path / "coarse.toml").write_text(COARSE)
+    (tmp_path / "coarse.toml").write_text(with_wear(COARSE, 'engine = "positions"'))
     res = CliRunner().invoke(main, ["run", str(tmp_path / "coarse.toml"), "--out",
                                     str(tmp_path / "run"), "--scheduler", "tcp://127.0.0.1:9"])
     assert res.exit_code == 2, res.output

@@ -38,7 +38,7 @@ def _both_wear(case, material, rigid="auto", **mesh):
 def test_projected_gear_pressure_carries_the_pinions_force(ccx, tmp_path):
     """At a position in single contact the pressure projected onto the gear flank
     integrates (over the gear's arc length) to the pinion's contact force within 1 %."""
-    seed = load_case(CASES / "seed_pom_steel.toml")
+    seed = load_case(CASES / "seed_pom_steel_frictionless.toml")
     case = _both_wear(seed, Material("POM", 2600.0, 0.386))
     scene, pair, _ = build_scene(case)
     model = pair.model(scene)
@@ -60,10 +60,11 @@ def _band_error(prof, geo):
 
 def test_stiff_limit_both_flanks_follow_their_vdi_profiles(ccx, tmp_path):
     """Both gears as stiff as steel, both wearing (k_w 3.4e-6): each flank's Model 1
-    within 5 % of its own VDI 2736 profile in the band (the gear's: N_L2 = N z1/z2 and
+    within 2 % of its own VDI 2736 profile in the band (the gear's: N_L2 = N z1/z2 and
     zeta_2 = (1 + z2/z1)|g - g_C|/(T1T2 - g)); the default mesh (at 0.09 mm, twice as
-    coarse as the steel band is wide, both were 10 % off)."""
-    seed = load_case(CASES / "seed_pom_steel.toml")
+    coarse as the steel band is wide, both were 10 % off). Measured 0.51 % and 0.54 %
+    (condensed engine, equilibrium pressure; ccx's positions with CPRESS: 2-3 %)."""
+    seed = load_case(CASES / "seed_pom_steel_frictionless.toml")
     stiff = Material("stiff", 210000.0, 0.28)
     case = _both_wear(replace(seed, pinion_material=Material("stiff_pinion", 210000.0, 0.28,
                                                              3.4e-6)), stiff)
@@ -75,7 +76,7 @@ def test_stiff_limit_both_flanks_follow_their_vdi_profiles(ccx, tmp_path):
     errors = {b: _band_error(prof[prof["body"] == b], geo) for b in ("pinion", "gear")}
     print(f"stiff limit, both flanks: pinion {errors['pinion'] * 100:.2f} %, gear "
           f"{errors['gear'] * 100:.2f} %")
-    assert errors["pinion"] < 0.05 and errors["gear"] < 0.05
+    assert errors["pinion"] < 0.02 and errors["gear"] < 0.02
     assert summary.error_vs_vdi["gear_relative_l2_band"] == pytest.approx(errors["gear"],
                                                                           rel=1e-6)
     hist = pd.read_csv(tmp_path / "history.csv")
@@ -84,11 +85,11 @@ def test_stiff_limit_both_flanks_follow_their_vdi_profiles(ccx, tmp_path):
 
 def test_equal_gears_wear_mirrored_about_the_pitch_point(ccx, tmp_path):
     """POM against POM, z1 = z2, same k_w: the gear flank's wear is the pinion's mirrored
-    about C (the flank points at equal radii), within 5 % in the band (Model 1). Measured
-    4.1 %: the gear's root (worn in the recess) 3-7 % above the pinion's (in the approach),
-    its tip side 1-3 % below; the FE model is not symmetric in the roles (the pinion is
-    the slave, driven at its rim; the gear's pressure is projected from it)."""
-    seed = load_case(CASES / "seed_pom_steel.toml")
+    about C (the flank points at equal radii), within 4 % in the band (Model 1). Measured
+    2.61 % (4.1 % with ccx's positions and CPRESS): the FE model is not symmetric in the
+    roles (the pinion is the slave, driven at its rim; the gear's pressure is projected
+    from it)."""
+    seed = load_case(CASES / "seed_pom_steel_frictionless.toml")
     case = _both_wear(seed, Material("POM_gear", 2600.0, 0.386))
     run_wear(case, RunOptions(cycle_increment=case.cycles), tmp_path, ccx)
     prof = pd.read_csv(tmp_path / "wear.csv")
@@ -100,4 +101,4 @@ def test_equal_gears_wear_mirrored_about_the_pitch_point(ccx, tmp_path):
     band = vdi_band_mask(geo, pin["g_mm"].to_numpy())
     err = relative_l2(pin["g_mm"].to_numpy(), mirrored, pin["wear_mm"].to_numpy(), band)
     print(f"mirror symmetry: {err * 100:.2f} %")
-    assert err < 0.05
+    assert err < 0.04

@@ -10,11 +10,13 @@ import pytest
 from _paths import CASES
 
 from gearwear_ccx.case import Material, load_case
-from gearwear_ccx.engines import PassSettings
+from gearwear_ccx.engines import CondensedEngine, PassSettings
+from gearwear_ccx.engines.condensed import solve_condensed_pass
 from gearwear_ccx.engines.fields import pass_fields
 from gearwear_ccx.engines.positions_ccx import solve_pass
 from gearwear_ccx.positions import pass_positions
 from gearwear_ccx.profiles import relative_l2
+from gearwear_ccx.progress import Reporter
 from gearwear_ccx.scene import build_scene
 from gearwear_ccx.solver import find_ccx
 from gearwear_ccx.wear_loop import RunOptions, run_wear
@@ -31,7 +33,7 @@ def ccx():
 
 @pytest.fixture(scope="module")
 def seed():
-    return load_case(CASES / "seed_pom_steel.toml")
+    return load_case(CASES / "seed_pom_steel_frictionless.toml")
 
 
 @pytest.fixture(scope="module")
@@ -71,7 +73,9 @@ def test_run_outputs(seed_model1):
     hist = pd.read_csv(out / "history.csv")
     assert len(hist) == 1 and hist["cycles_done"].iloc[0] == 1_000_000
     data = json.loads((out / "summary.json").read_text())
-    assert data["ccx_runs"] == summary.ccx_runs == data["settings"]["positions"] + 1
+    # the condensed engine: one ccx run, the pinion's stiffness (the BDM is solved in scipy)
+    assert data["ccx_runs"] == summary.ccx_runs == 1
+    assert data["settings"]["wear"]["engine"] == "condensed"
     assert data["rigid_master"] is True
     assert not (out / "work").exists()  # work files removed unless asked to keep
 
@@ -97,8 +101,9 @@ def test_sliding_matches_kinematics(seed, ccx, tmp_path):
     # consecutive pairs at a few places along the path (a node is in contact at both)
     pairs = (3, 6, 15, 18)
     positions = [p for i in pairs for p in every[i:i + 2]]
-    results = solve_pass(scene, pair.model(scene), positions, tmp_path, ccx, PassSettings(),
-                         None, "test")
+    bodies = CondensedEngine(ccx, Reporter()).bodies(scene, pair.model(scene), tmp_path,
+                                                     PassSettings(), "test")
+    results = solve_condensed_pass(scene, pair.model(scene), bodies, positions)
     (field,) = pass_fields(scene, pair.model(scene), results)
     g_c = scene.geo.line_of_action.g_C_mm
     for k in range(0, len(results), 2):
