@@ -194,7 +194,20 @@ def _nearest_all(points: np.ndarray, polyline: np.ndarray
     return k, t[rows, k], dist[rows, k]
 
 
-NEAREST_VERTICES = 8  # the vertices whose segments nearest_segment measures first
+NEAREST_SAMPLES = 12  # the samples whose segments nearest_segment measures first
+
+
+def _segment_samples(polyline: np.ndarray) -> tuple[np.ndarray, np.ndarray, float]:
+    """Points along every segment at most the median segment length apart (each end
+    too), the segment of each, and that spacing."""
+    d = np.hypot(*np.diff(polyline, axis=0).T)
+    spacing = float(np.median(d)) if d.size else 0.0
+    parts = np.maximum(1, np.ceil(d / max(spacing, 1e-300) - 1e-9).astype(np.int64))
+    owner = np.repeat(np.arange(d.size), parts + 1)
+    start = np.repeat(np.cumsum(parts + 1) - (parts + 1), parts + 1)
+    t = (np.arange(owner.size) - start) / np.repeat(parts, parts + 1)
+    a = polyline[owner]
+    return a + t[:, None] * (polyline[owner + 1] - a), owner, spacing
 
 
 def nearest_segment(points: np.ndarray, polyline: np.ndarray
@@ -202,33 +215,33 @@ def nearest_segment(points: np.ndarray, polyline: np.ndarray
     """Nearest point of each point on a polyline: (segment index, parameter 0..1 along
     it, distance; of equally near segments the first).
 
-    Exact, by candidates: the segments at the NEAREST_VERTICES vertices nearest the point
-    (a KD-tree's) are measured. Any other segment has both ends at least R (the farthest
-    of those vertices) away, so none of its points is nearer than sqrt(R^2 - (L/2)^2)
-    with L the longest segment; where the best candidate is nearer than that it is the
-    nearest segment, elsewhere every segment is measured."""
+    Exact, by candidates: every segment is sampled at most a spacing h apart (the median
+    segment length, ends included) and the segments of the NEAREST_SAMPLES samples
+    nearest the point (a KD-tree's) are measured. Any other segment has all its samples
+    at least R (the farthest of those) away, and its pieces between samples are no longer
+    than h, so none of its points is nearer than sqrt(R^2 - h^2 / 4); where the best
+    candidate is nearer than that it is the nearest segment, elsewhere every segment is
+    measured."""
     points = np.asarray(points, dtype=float).reshape(-1, 2)
-    n_vertex = len(polyline)
-    k = NEAREST_VERTICES
-    if n_vertex <= 2 * k or len(points) < 8:
+    n_seg = len(polyline) - 1
+    if n_seg <= NEAREST_SAMPLES or len(points) < 8:
         return _nearest_all(points, polyline)
     from scipy.spatial import cKDTree
 
-    dist_v, near = cKDTree(polyline).query(points, k=k)
-    half = 0.5 * float(np.max(np.hypot(*np.diff(polyline, axis=0).T)))
-    cand = np.sort(np.concatenate([near - 1, near], axis=1), axis=1)
-    valid = (cand >= 0) & (cand < n_vertex - 1)
-    seg = np.where(valid, cand, 0)
-    a = polyline[seg]
-    ab = polyline[seg + 1] - a
+    samples, owner, spacing = _segment_samples(polyline)
+    dist_s, near = cKDTree(samples).query(points, k=NEAREST_SAMPLES)
+    cand = np.sort(owner[near], axis=1)
+    a = polyline[cand]
+    ab = polyline[cand + 1] - a
     rel = points[:, None, :] - a
     t = np.clip(np.einsum("pij,pij->pi", rel, ab) / np.einsum("pij,pij->pi", ab, ab), 0.0, 1.0)
     proj = a + t[..., None] * ab  # as _nearest_all, so that ties fall the same way
-    dist = np.where(valid, np.linalg.norm(points[:, None, :] - proj, axis=2), np.inf)
+    dist = np.linalg.norm(points[:, None, :] - proj, axis=2)
     best = np.argmin(dist, axis=1)  # sorted candidates: the first of equals
     rows = np.arange(len(points))
-    out_k, out_t, out_d = seg[rows, best], t[rows, best], dist[rows, best]
-    rest = np.flatnonzero(dist_v[:, -1] ** 2 - half ** 2 <= out_d ** 2 * (1.0 + 1e-12))
+    out_k, out_t, out_d = cand[rows, best], t[rows, best], dist[rows, best]
+    rest = np.flatnonzero(dist_s[:, -1] ** 2 - 0.25 * spacing ** 2
+                          <= out_d ** 2 * (1.0 + 1e-12))
     if rest.size:
         out_k[rest], out_t[rest], out_d[rest] = _nearest_all(points[rest], polyline)
     return out_k, out_t, out_d
