@@ -34,7 +34,13 @@ from scipy.spatial import cKDTree
 from ..errors import ContactSolveError
 from ..flank_faces import gauss_rule, shape_functions
 
-MAX_ITERATIONS = 60
+MAX_ITERATIONS = 80
+# no Newton step moves the flanks by more than this or twice the deepest overlap (mm)
+STEP_CAP_MM = 0.05
+LINE_SEARCH = 8  # halvings of a step that raises the energy
+RETRY_REACH_MM = 0.2  # the window of a solve retried after one that failed
+LINE_SEARCH_FROM_MM = 1.0e-4  # shorter steps are taken whole
+MAX_CYCLES = 6  # returns to an earlier set of points before a kink is accepted
 # converged when no unknown moves by more than this (mm; theta times the base radius:
 # K times it is 1e-3 MPa) and the points in contact stay the same
 STEP_TOLERANCE_MM = 1.0e-8
@@ -44,7 +50,7 @@ WINDOW_MARGIN_MM = 0.02
 # (a solved overlap is p / K: 3 um at 300 MPa and the seed's K; the rigid start of a
 # first pass overlaps by up to 0.2 mm)
 MAX_OVERLAP_MM = 1.0
-WIDENINGS = 4
+WIDENINGS = 8
 # master normals in contact this far apart: a corner (a tip's land and flank), where the
 # overlap's direction jumps and the penalty can hold two equilibria (seed, worn root
 # against the steel tip corner: 0.8 % apart in the angle; ccx's is the lower-energy one)
@@ -184,6 +190,7 @@ class _Points:
     force_m: np.ndarray  # (n_m, 2) on the window's master nodes (pinion frame)
     tangent: np.ndarray  # (d, d) -d f / d x over [slave | master] dofs (pinion frame)
     active: frozenset  # the Gauss points in contact
+    deepest_mm: float = 0.0  # the largest overlap
     penalty_energy: float = 0.0  # N mm per mm: K/2 integral of the overlap squared
     spread_deg: float = 0.0  # the largest angle between master normals in contact
 
@@ -250,7 +257,7 @@ class _Kernel:
         spread = float(np.degrees(np.arccos(np.clip(np.min(normals @ normals.T), -1.0, 1.0))))
         energy = 0.5 * self.penalty * float(np.sum(weights[on] * gap[on] ** 2))
         return _Points(flat[:2 * n_s].reshape(-1, 2), force_m, tangent,
-                       frozenset(on.tolist()), energy, spread)
+                       frozenset(on.tolist()), float(-gap[on].min()), energy, spread)
 
 
 @dataclass
@@ -317,7 +324,13 @@ def solve_contact(problem: ContactProblem, start_angle_rad: float, where: str,
     from a rigid start at a quarter of the elastic angle, and the solution of lower potential
     energy kept. ContactSolveError naming ``where`` when the flanks do not meet or the
     solve does not converge."""
-    sol = _solve_from(problem, start_angle_rad, where, reach_mm, start_forces)
+    try:
+        sol = _solve_from(problem, start_angle_rad, where, reach_mm, start_forces)
+    except ContactSolveError:
+        # once more from the rigid start, every face within RETRY_REACH_MM in the window:
+        # a deep-worn flank whose contact lies outside the first window let the pinion
+        # turn on through a corner with no lever (the energy fell without bound)
+        sol = _solve_from(problem, start_angle_rad, where, RETRY_REACH_MM, None)
     if not sol.corner:
         return sol
     closing = start_angle_rad if closing_rad is None else closing_rad
@@ -354,8 +367,10 @@ def _solve_from(problem: ContactProblem, start_angle_rad: float, where: str,
                 f"angle {state.theta:.4g} rad: the flanks do not meet there (a tooth worn "
                 "through, or a position outside the path of contact)")
         u_start, v_start = state.u.copy(), state.v.copy()
-        points, its = _newton(problem, faces, m_nodes, state, where)
+        points, its, settled = _newton(problem, faces, m_nodes, state, where, reach_mm)
         iterations += its
+        if not settled:  # the pinion turned past the window's reach: a new window there
+            continue
         # a face outside the window was reach_mm or more from the master at its start:
         # it can overlap only if the flanks moved by that much since
         outside_nodes = np.setdiff1d(np.arange(len(slave.xy)), slave.faces[faces])
@@ -427,9 +442,19 @@ def _dofs(nodes: np.ndarray) -> np.ndarray:
 
 
 def _newton(problem: ContactProblem, faces: np.ndarray, m_nodes: np.ndarray, state: _State,
-            where: str) -> tuple[_Points, int]:
+            where: str, reach_mm: float) -> tuple[_Points, int, bool]:
     """Newton on the window; updates ``state`` (every flank node) in place; (the
-    converged window's penalty, iterations)."""
+    window's penalty, iterations, whether it converged: False when the pinion turned by
+    more than the window's ``reach_mm`` at the base radius, so that other faces may
+    have come into reach: the caller makes a new window there).
+
+    The equations are the stationarity of the window's potential energy
+    Pi = 1/2 e' C_w^-1 e (+ the gear's 1/2 v' C_g,w^-1 v) - T theta + the penalty's,
+    e = u - theta m on the window's nodes (the flank condensed once more onto them: its
+    other nodes carry no force). A step that raises Pi is halved (up to LINE_SEARCH
+    times), and none moves the flanks by more than STEP_CAP_MM or twice the deepest
+    overlap: a step from one point in contact turned the pinion far past the flank, and
+    at a polymer pair's start of contact the points of the band's edge kept switching."""
     slave, master = problem.slave, problem.master
     elastic = master.compliance is not None
     s_nodes = np.unique(slave.faces[faces])
@@ -442,39 +467,94 @@ def _newton(problem: ContactProblem, faces: np.ndarray, m_nodes: np.ndarray, sta
     mode_all = slave.rotation_mode
     mode = mode_all[s_dofs]
     rot_m = np.kron(np.eye(m_nodes.size), problem.placement.rotation)  # gear -> pinion
-    previous = None
-    placed = probe
+    energy = _WindowEnergy(problem, s_dofs, m_dofs if elastic else None)
+
+    def evaluate(st: _State) -> tuple[_Points, float]:
+        placed = _placed_master(problem, st.v, m_nodes, probe) if elastic else probe
+        pts = kernel.evaluate(slave.xy[s_nodes] + st.u[s_nodes], placed)
+        return pts, energy(st, pts)
+
+    pts, pi = evaluate(state)
+    previous, theta_start, seen, cycles = None, state.theta, set(), 0
+    best = (np.inf, None, None)
     for iteration in range(1, MAX_ITERATIONS + 1):
-        if elastic:  # a rigid gear stays where the probe placed it
-            placed = _placed_master(problem, state.v, m_nodes, probe)
-        pts = kernel.evaluate(slave.xy[s_nodes] + state.u[s_nodes], placed)
+        if abs(state.theta - theta_start) * problem.lever_mm > reach_mm:
+            return pts, iteration - 1, False
         if not pts.active:
-            _close_rigidly(problem, kernel, s_nodes, placed, state)
+            _close_rigidly(problem, kernel, s_nodes, probe, state, where)
+            pts, pi = evaluate(state)
             continue
         step = _newton_step(problem, state, pts, s_dofs, m_dofs, mode, rot_m, elastic,
                             where, iteration)
         moved = max(float(np.max(np.abs(step.u_all))), float(np.max(np.abs(step.v_all))),
                     abs(step.theta) * problem.lever_mm)
-        state.theta += step.theta
-        state.u = state.u + step.u_all.reshape(-1, 2)
-        state.v = state.v + step.v_all.reshape(-1, 2)
         if moved < STEP_TOLERANCE_MM and pts.active == previous:
+            _apply(state, step, 1.0)
             break
-        previous = pts.active
+        cap = max(STEP_CAP_MM, 2.0 * pts.deepest_mm)
+        alpha = min(1.0, cap / moved)
+        cycling = pts.active in seen and pts.active != previous
+        seen.add(pts.active)
+        if pi < best[0]:
+            best = (pi, _State(state.theta, state.u, state.v), pts)
+        if cycling:  # the band's edge switching between two sets of points: the
+            alpha = min(alpha, 0.5)  # solution is between them, halved steps reach it
+            cycles += 1
+            if alpha * moved < STEP_TOLERANCE_MM:
+                _apply(state, step, alpha)
+                break
+            if cycles > MAX_CYCLES and moved < LINE_SEARCH_FROM_MM:
+                # at a kink of the overlap itself (a master corner's medial line), where
+                # Newton's direction climbs: the lowest-energy state met, steps this short
+                # from the solution, is kept
+                _, kept, pts = best
+                state.theta, state.u, state.v = kept.theta, kept.u, kept.v
+                break
+        # far from the solution (steps over LINE_SEARCH_FROM_MM) a step that raises the
+        # energy is halved; near it Newton is taken as it is, for its convergence
+        searches = LINE_SEARCH if moved > LINE_SEARCH_FROM_MM else 1
+        slack = 1e-9 * (abs(pi) + abs(problem.torque_Nmm * state.theta))
+        for _ in range(searches):
+            trial = _State(state.theta, state.u, state.v)
+            _apply(trial, step, alpha)
+            trial_pts, trial_pi = evaluate(trial)
+            if trial_pi <= pi + slack:
+                break
+            alpha *= 0.5
+        state.theta, state.u, state.v = trial.theta, trial.u, trial.v
+        previous, pts, pi = pts.active, trial_pts, trial_pi
     else:
         raise ContactSolveError(f"{where}: the contact did not converge in {MAX_ITERATIONS} "
                                 "Newton iterations (the points in contact kept changing); a "
                                 "finer contact mesh or a softer contact stiffness helps")
-    if elastic:
-        placed = _placed_master(problem, state.v, m_nodes, probe)
-    pts = kernel.evaluate(slave.xy[s_nodes] + state.u[s_nodes], placed)
+    pts, _ = evaluate(state)
     # every flank node from the window's forces
     state.u = (state.theta * mode_all + slave.compliance[:, s_dofs] @ pts.force_s.ravel()
                ).reshape(-1, 2)
     if elastic:
         on_gear = rot_m.T @ pts.force_m.ravel()
         state.v = (master.compliance[:, m_dofs] @ on_gear).reshape(-1, 2)
-    return pts, iteration
+    return pts, iteration, True
+
+
+class _WindowEnergy:
+    """The potential energy of a window's state (see _newton)."""
+
+    def __init__(self, problem: ContactProblem, s_dofs: np.ndarray,
+                 m_dofs: np.ndarray | None) -> None:
+        self.problem, self.s_dofs, self.m_dofs = problem, s_dofs, m_dofs
+        self.mode = problem.slave.rotation_mode[s_dofs]
+        self.stiff_s = np.linalg.inv(problem.slave.compliance[np.ix_(s_dofs, s_dofs)])
+        self.stiff_m = (None if m_dofs is None else
+                        np.linalg.inv(problem.master.compliance[np.ix_(m_dofs, m_dofs)]))
+
+    def __call__(self, state: _State, pts: _Points) -> float:
+        e = state.u.ravel()[self.s_dofs] - state.theta * self.mode
+        pi = 0.5 * float(e @ self.stiff_s @ e) - self.problem.torque_Nmm * state.theta
+        if self.stiff_m is not None:
+            v = state.v.ravel()[self.m_dofs]
+            pi += 0.5 * float(v @ self.stiff_m @ v)
+        return pi + pts.penalty_energy
 
 
 @dataclass(frozen=True)
@@ -482,6 +562,12 @@ class _Step:
     theta: float
     u_all: np.ndarray  # (2n,) every slave dof
     v_all: np.ndarray  # (2m,) every master dof
+
+
+def _apply(state: _State, step: _Step, scale: float) -> None:
+    state.theta += scale * step.theta
+    state.u = state.u + scale * step.u_all.reshape(-1, 2)
+    state.v = state.v + scale * step.v_all.reshape(-1, 2)
 
 
 def _newton_step(problem: ContactProblem, state: _State, pts: _Points, s_dofs: np.ndarray,
@@ -572,7 +658,7 @@ def _turn_into_reach(problem: ContactProblem, state: _State, reach_mm: float) ->
 
 
 def _close_rigidly(problem: ContactProblem, kernel: _Kernel, s_nodes: np.ndarray,
-                   placed: _Master, state: _State) -> None:
+                   placed: _Master, state: _State, where: str) -> None:
     """Turn the pinion on rigidly until its nearest Gauss point reaches the master, and a
     little past it (10 nm at the base radius)."""
     slave = problem.slave
@@ -582,8 +668,9 @@ def _close_rigidly(problem: ContactProblem, kernel: _Kernel, s_nodes: np.ndarray
     rate = -np.einsum("ij,ij->i", pm, placed.normals[seg])
     ok = np.isfinite(gap) & (rate > 0.0)
     if not np.any(ok):
-        raise ContactSolveError("turning the pinion brings none of its flank towards the "
-                                "gear's")
+        raise ContactSolveError(f"{where}: turning the pinion brings none of its flank "
+                                "towards the gear's (a tooth worn through, or flanks that do "
+                                "not face each other here)")
     d_theta = float(np.min(gap[ok] / rate[ok])) + 1e-5 / problem.lever_mm
     state.theta += d_theta
     state.u = state.u + d_theta * slave.rotation_mode.reshape(-1, 2)
