@@ -1,8 +1,8 @@
 """The wear loop (seed Fig. 3): N/dN geometry updates of (contact pass, Archard wear,
 smoothing, BDM mesh update), each written to the run folder before the next starts.
 
-The stages live in their own modules: pass_engine (the pass, by either engine:
-positions and contact_pass, or rotating_pass), wear (the Archard integral), increment
+The stages live in their own modules: engines (the pass, by any of the three engines
+behind engines/seam.py), wear (the Archard integral), increment
 (dN, fixed or adaptive), update (smoothing and the BDM, with the adaptive cut-backs),
 guards (stability), outputs and run_folder (what is on disk, resume). This module only
 strings them together.

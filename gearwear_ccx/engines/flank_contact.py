@@ -514,13 +514,8 @@ def _newton(problem: ContactProblem, faces: np.ndarray, m_nodes: np.ndarray, sta
         # energy is halved; near it Newton is taken as it is, for its convergence
         searches = LINE_SEARCH if moved > LINE_SEARCH_FROM_MM else 1
         slack = 1e-9 * (abs(pi) + abs(problem.torque_Nmm * state.theta))
-        for _ in range(searches):
-            trial = _State(state.theta, state.u, state.v)
-            _apply(trial, step, alpha)
-            trial_pts, trial_pi = evaluate(trial)
-            if trial_pi <= pi + slack:
-                break
-            alpha *= 0.5
+        trial, trial_pts, trial_pi = _searched(state, step, alpha, searches, pi + slack,
+                                               evaluate)
         state.theta, state.u, state.v = trial.theta, trial.u, trial.v
         previous, pts, pi = pts.active, trial_pts, trial_pi
     else:
@@ -535,6 +530,26 @@ def _newton(problem: ContactProblem, faces: np.ndarray, m_nodes: np.ndarray, sta
         on_gear = rot_m.T @ pts.force_m.ravel()
         state.v = (master.compliance[:, m_dofs] @ on_gear).reshape(-1, 2)
     return pts, iteration, True
+
+
+def _searched(state: _State, step: _Step, alpha: float, searches: int, bound: float,
+              evaluate) -> tuple[_State, _Points, float]:
+    """The state after ``alpha`` of the step, halved until the energy is at most
+    ``bound`` (``searches`` tries). With no descent in all of them the energy and the
+    linearised equations disagree (a deep overlap at a corner, whose normal the tangent
+    freezes): the first step is taken then, not a vanishing one."""
+    first = alpha
+    for _ in range(searches):
+        trial = _State(state.theta, state.u, state.v)
+        _apply(trial, step, alpha)
+        trial_pts, trial_pi = evaluate(trial)
+        if trial_pi <= bound or searches == 1:
+            return trial, trial_pts, trial_pi
+        alpha *= 0.5
+    trial = _State(state.theta, state.u, state.v)
+    _apply(trial, step, first)
+    trial_pts, trial_pi = evaluate(trial)
+    return trial, trial_pts, trial_pi
 
 
 class _WindowEnergy:

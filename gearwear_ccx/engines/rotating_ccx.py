@@ -8,7 +8,7 @@ large motion. Relative to the pinion a gear point X (placed at the start of cont
 to x = R(psi) X + t, affine in X, so four coefficients prescribed on two helper nodes and
 one linear equation per gear node dof give its exact rigid motion: no NLGEOM, and no
 ``*RIGID BODY``, which fails in 2D. Each increment's pressure and displacements become a
-:class:`IncrementState` in the fixed frame, which the pass fields of contact_pass.py read
+:class:`IncrementState` in the fixed frame, which the pass fields of fields.py read
 as they read a solved position: the slide is the geometric one (each slave node pulled
 back into the gear's frame and projected on its flank). ccx's own CSLIP is not used: it
 jumps on a node's first increment in contact and runs 7-13 % low in the recess
