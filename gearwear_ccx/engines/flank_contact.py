@@ -41,6 +41,8 @@ LINE_SEARCH = 8  # halvings of a step that raises the energy
 RETRY_REACH_MM = 0.2  # the window of a solve retried after one that failed
 LINE_SEARCH_FROM_MM = 1.0e-4  # shorter steps are taken whole
 MAX_CYCLES = 6  # returns to an earlier set of points before a kink is accepted
+KINK_STEP_MM = 1.0e-3  # steps of an orbit around a kink are this short at most
+STALL_ITERATIONS = 4  # an orbit: this many iterations without a lower energy
 # converged when no unknown moves by more than this (mm; theta times the base radius:
 # K times it is 1e-3 MPa) and the points in contact stay the same
 STEP_TOLERANCE_MM = 1.0e-8
@@ -476,7 +478,7 @@ def _newton(problem: ContactProblem, faces: np.ndarray, m_nodes: np.ndarray, sta
 
     pts, pi = evaluate(state)
     previous, theta_start, seen, cycles = None, state.theta, set(), 0
-    best = (np.inf, None, None)
+    best, best_at = (np.inf, None, None), 0
     for iteration in range(1, MAX_ITERATIONS + 1):
         if abs(state.theta - theta_start) * problem.lever_mm > reach_mm:
             return pts, iteration - 1, False
@@ -496,17 +498,20 @@ def _newton(problem: ContactProblem, faces: np.ndarray, m_nodes: np.ndarray, sta
         cycling = pts.active in seen and pts.active != previous
         seen.add(pts.active)
         if pi < best[0]:
-            best = (pi, _State(state.theta, state.u, state.v), pts)
+            best, best_at = (pi, _State(state.theta, state.u, state.v), pts), iteration
         if cycling:  # the band's edge switching between two sets of points: the
             alpha = min(alpha, 0.5)  # solution is between them, halved steps reach it
             cycles += 1
             if alpha * moved < STEP_TOLERANCE_MM:
                 _apply(state, step, alpha)
                 break
-            if cycles > MAX_CYCLES and moved < LINE_SEARCH_FROM_MM:
+            orbit = moved < KINK_STEP_MM and iteration - best_at > STALL_ITERATIONS
+            if cycles > MAX_CYCLES and (moved < LINE_SEARCH_FROM_MM or orbit):
                 # at a kink of the overlap itself (a master corner's medial line), where
-                # Newton's direction climbs: the lowest-energy state met, steps this short
-                # from the solution, is kept
+                # Newton's direction climbs, or on an orbit through two sets of points
+                # (the soft POM/PA66 pair's start of contact: steps of 0.1 um, the
+                # energy back where it was every four iterations), the lowest-energy
+                # state met, steps this short from the solution, is kept
                 _, kept, pts = best
                 state.theta, state.u, state.v = kept.theta, kept.u, kept.v
                 break
