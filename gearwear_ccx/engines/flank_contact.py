@@ -42,7 +42,9 @@ RETRY_REACH_MM = 0.2  # the window of a solve retried after one that failed
 LINE_SEARCH_FROM_MM = 1.0e-4  # shorter steps are taken whole
 MAX_CYCLES = 6  # returns to an earlier set of points before a kink is accepted
 KINK_STEP_MM = 1.0e-3  # steps of an orbit around a kink are this short at most
+KINK_STEP_OF_OVERLAP = 0.5  # ... or this fraction of the deepest overlap
 STALL_ITERATIONS = 4  # an orbit: this many iterations without a lower energy
+STALL_ENERGY = 1.0e-7  # relative: a smaller fall of the energy is none
 # converged when no unknown moves by more than this (mm; theta times the base radius:
 # K times it is 1e-3 MPa) and the points in contact stay the same
 STEP_TOLERANCE_MM = 1.0e-8
@@ -142,6 +144,17 @@ def _touching(segments: np.ndarray, n_nodes: int) -> np.ndarray:
     return out
 
 
+@dataclass(frozen=True)
+class _Projection:
+    """Points projected onto a master polyline (see _Master.gaps)."""
+
+    gap: np.ndarray  # (p,) mm, negative: overlap; inf: facing no segment
+    seg: np.ndarray  # (p,) the segment
+    t: np.ndarray  # (p,) the parameter along it, 0-1
+    normal: np.ndarray  # (p, 2) the gap's gradient in the point
+    at_node: np.ndarray  # (p,) bool: behind a node, below no segment (gap to that node)
+
+
 class _Master:
     """A master polyline at one placement: which segments a point can project into."""
 
@@ -152,11 +165,16 @@ class _Master:
         self.touching = _touching(segments, len(xy)) if touching is None else touching
         self.tree = cKDTree(xy)
 
-    def gaps(self, points: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-        """(gap, segment, parameter) of each point: the signed distance along the normal
-        of the segment it projects into whose |distance| is least, among the segments
-        of its two nearest master nodes; inf where it projects into none (off the
-        master's ends, or more than MAX_OVERLAP_MM behind it: another tooth's flank)."""
+    def gaps(self, points: np.ndarray) -> _Projection:
+        """Each point's gap, segment, parameter and normal: the signed distance along
+        the normal of the segment it projects into whose |distance| is least, among the
+        segments of its two nearest master nodes. A point below a node where the flank
+        turns outward, behind both its segments and projecting into neither, is as deep
+        as it is far from the node, along the line to it: the overlap stays continuous
+        there (a dent in the soft PA66 gear turned its segments by 0.08 rad, and points
+        slipping in and out of the wedge under a node left Newton orbiting). inf: a
+        point projecting into none otherwise (in front of the master, past its ends) or
+        more than MAX_OVERLAP_MM behind it (another tooth's flank)."""
         k = min(2, len(self.xy))
         _, near = self.tree.query(points, k=k)
         cand = self.touching[np.asarray(near).reshape(len(points), k)].reshape(len(points), -1)
@@ -172,7 +190,42 @@ class _Master:
         best = np.argmin(score, axis=1)
         rows = np.arange(len(points))
         gap = np.where(np.isfinite(score[rows, best]), d[rows, best], np.inf)
-        return gap, seg[rows, best], np.clip(t[rows, best], 0.0, 1.0)
+        t_best = np.clip(t[rows, best], 0.0, 1.0)
+        normal = self.normals[seg[rows, best]]
+        corner = np.zeros(len(points), dtype=bool)
+        wedge = np.flatnonzero(~np.isfinite(gap))
+        if wedge.size:
+            self._below_nodes(points, wedge, near, gap, best, seg, t_best, normal, corner)
+        return _Projection(gap, seg[rows, best], t_best, normal, corner)
+
+    def _below_nodes(self, points: np.ndarray, wedge: np.ndarray, near: np.ndarray,
+                     gap: np.ndarray, best: np.ndarray, seg: np.ndarray, t_best: np.ndarray,
+                     normal: np.ndarray, corner: np.ndarray) -> None:
+        """The points of ``wedge`` behind both segments of their nearest node and below
+        neither (where the flank turns outward at the node) take the node: gap minus
+        the distance to it, normal along the line to it (in place). A master's ends
+        take none: past them lies no flank."""
+        node = np.asarray(near).reshape(len(points), -1)[wedge, 0]
+        both = self.touching[node]
+        interior = np.all(both >= 0, axis=1)
+        pair = np.where(both >= 0, both, 0)
+        rel = points[wedge] - self.xy[node]
+        behind = np.all(np.einsum("pd,psd->ps", rel, self.normals[pair]) < 0.0, axis=1)
+        far = np.linalg.norm(rel, axis=1)
+        take = interior & behind & (far < MAX_OVERLAP_MM) & (far > 0.0)
+        hit = wedge[take]
+        gap[hit] = -far[take]
+        normal[hit] = -rel[take] / far[take][:, None]
+        corner[hit] = True
+        first = pair[take, 0]
+        # the node as a segment's end: its column among the point's candidates
+        column = np.argmax(seg[hit] == first[:, None], axis=1)
+        found = seg[hit, column] == first
+        best[hit[found]] = column[found]
+        t_best[hit[found]] = np.where(self.segments[first[found], 1] == node[take][found],
+                                      1.0, 0.0)
+        gap[hit[~found]] = np.inf  # not among the candidates: leave it out
+        corner[hit[~found]] = False
 
     def distances(self, points: np.ndarray) -> np.ndarray:
         """(p, s) distance of each point to each segment, clipped to its ends."""
@@ -191,10 +244,11 @@ class _Points:
     force_s: np.ndarray  # (n_s, 2) on the window's slave nodes
     force_m: np.ndarray  # (n_m, 2) on the window's master nodes (pinion frame)
     tangent: np.ndarray  # (d, d) -d f / d x over [slave | master] dofs (pinion frame)
-    active: frozenset  # the Gauss points in contact
+    active: frozenset  # the Gauss points in contact, each with its master segment
     deepest_mm: float = 0.0  # the largest overlap
     penalty_energy: float = 0.0  # N mm per mm: K/2 integral of the overlap squared
     spread_deg: float = 0.0  # the largest angle between master normals in contact
+    pairing: np.ndarray | None = None  # (p,) each Gauss point's master segment, -1: none
 
 
 class _Kernel:
@@ -205,11 +259,12 @@ class _Kernel:
     where the steel tip's corner meets the worn root (docs/method.md)."""
 
     def __init__(self, slave_faces: np.ndarray, master_segments: np.ndarray, penalty: float,
-                 master_dofs: bool) -> None:
+                 master_dofs: bool, frozen: np.ndarray | None = None) -> None:
         self.faces = slave_faces  # indices into the window's slave nodes
         self.segments = master_segments  # indices into the window's master nodes
         self.penalty = penalty
         self.master_dofs = master_dofs  # the master's nodes are unknowns (elastic gear)
+        self.frozen = frozen  # (p,) a master segment kept for each Gauss point, -1: free
         xi, w = gauss_rule()
         self.face_of = np.repeat(np.arange(len(slave_faces)), xi.size)  # face of each point
         self.w = np.tile(w, len(slave_faces))
@@ -223,18 +278,40 @@ class _Kernel:
         jac = np.linalg.norm(np.einsum("pk,pkd->pd", self.dn, corners), axis=1)
         return p, jac * self.w
 
+    def frozen_at(self, pairing: np.ndarray) -> _Kernel:
+        """This kernel with each Gauss point in contact held to its master segment (the
+        gap then affine in the positions, as in ccx's contact within an increment)."""
+        return _Kernel(self.faces, self.segments, self.penalty, self.master_dofs, pairing)
+
+    def _held(self, pts: np.ndarray, master: _Master, gap: np.ndarray, seg: np.ndarray,
+              t: np.ndarray, normal: np.ndarray) -> None:
+        """Gap, segment, parameter and normal of the frozen points, in place."""
+        held = np.flatnonzero(self.frozen >= 0)
+        seg[held] = self.frozen[held]
+        a = master.xy[master.segments[seg[held], 0]]
+        ab = master.xy[master.segments[seg[held], 1]] - a
+        rel = pts[held] - a
+        t[held] = np.clip(np.sum(rel * ab, axis=1) / np.sum(ab * ab, axis=1), 0.0, 1.0)
+        normal[held] = master.normals[seg[held]]
+        gap[held] = np.sum(rel * normal[held], axis=1)
+
     def evaluate(self, xs: np.ndarray, master: _Master) -> _Points:
         """Forces and tangent at slave nodes ``xs`` against the placed master."""
         n_s, n_m = len(xs), len(master.xy)
         pts, weights = self.points(xs)
-        gap, seg, t = master.gaps(pts)
+        proj = master.gaps(pts)
+        gap, seg, t, normal, at_node = (proj.gap, proj.seg, proj.t, proj.normal,
+                                        proj.at_node.copy())
+        if self.frozen is not None:
+            self._held(pts, master, gap, seg, t, normal)
+            at_node[self.frozen >= 0] = False
         on = np.flatnonzero(gap < 0.0)
         dofs = 2 * (n_s + (n_m if self.master_dofs else 0))
         if not on.size:
             return _Points(np.zeros((n_s, 2)), np.zeros((n_m, 2)), np.zeros((dofs, dofs)),
                            frozenset())
         face = self.face_of[on]
-        normal = master.normals[seg[on]]
+        normal = normal[on]
         load = -self.penalty * gap[on] * weights[on]  # N per mm: pressure x weight
         ends = master.segments[seg[on]]
         shape, nodes = self.n[on], self.faces[face]
@@ -246,6 +323,23 @@ class _Kernel:
         idx = (2 * nodes[:, :, None] + np.arange(2)[None, None, :]).reshape(len(on), -1)
         flat = np.bincount(idx.ravel(), (load[:, None] * b).ravel(), minlength=dofs)
         outer = (self.penalty * weights[on])[:, None, None] * b[:, :, None] * b[:, None, :]
+        # the tangent's terms of the penalty's geometry, each a quarter of the first
+        # where a soft gear's flank is indented (overlaps of a quarter of a segment or
+        # a face, the worn POM/PA66 pair: without them Newton orbited): the slave face
+        # stretching under the point (its weight) ...
+        k = self.faces.shape[1]
+        along = np.einsum("pk,pkd->pd", self.dn[on], xs[self.faces[face]])
+        along /= np.linalg.norm(along, axis=1)[:, None]
+        stretch = (self.dn[on][:, :, None] * along[:, None, :]).reshape(len(on), 2 * k)
+        outer[:, :, :2 * k] += ((self.penalty * gap[on] * self.w[on])[:, None, None]
+                                * b[:, :, None] * stretch[:, None, :])
+        curvature = np.zeros_like(outer)
+        if self.master_dofs:  # ... and the segments turning with the gear's nodes, or
+            curvature = _gap_curvature(self.n[on], t[on], normal, master, ends)
+        node = np.flatnonzero(at_node[on])  # behind a node, the line to it turning
+        if node.size:
+            curvature[node] = _node_curvature(shape[node], normal[node], -gap[on][node])
+        outer -= load[:, None, None] * curvature
         pairs = (idx[:, :, None] * dofs + idx[:, None, :]).ravel()
         tangent = np.bincount(pairs, outer.ravel(), minlength=dofs * dofs).reshape(dofs, dofs)
         if self.master_dofs:
@@ -258,8 +352,49 @@ class _Kernel:
         normals = master.normals[np.unique(seg[on])]
         spread = float(np.degrees(np.arccos(np.clip(np.min(normals @ normals.T), -1.0, 1.0))))
         energy = 0.5 * self.penalty * float(np.sum(weights[on] * gap[on] ** 2))
-        return _Points(flat[:2 * n_s].reshape(-1, 2), force_m, tangent,
-                       frozenset(on.tolist()), float(-gap[on].min()), energy, spread)
+        pairing = np.full(len(pts), -1)
+        pairing[on] = seg[on]
+        active = frozenset((on * len(master.segments) + seg[on]).tolist())
+        return _Points(flat[:2 * n_s].reshape(-1, 2), force_m, tangent, active,
+                       float(-gap[on].min()), energy, spread, pairing)
+
+
+def _gap_curvature(shape: np.ndarray, t: np.ndarray, normal: np.ndarray, master: _Master,
+                   ends: np.ndarray) -> np.ndarray:
+    """(p, d, d) the second derivative of each point's gap g = n . (x - a - t (b - a))
+    over its dofs [slave face nodes | a | b] (x the point, a-b its master segment), to
+    first order in g / L (the force K g n turns with the segment). With t' = (b - a)/L:
+    dn/da = t' n'/L = -dn/db, dt/dx = t'/L, dt/da = -(1 - t) t'/L, dt/db = -t t'/L."""
+    k = shape.shape[1]
+    d = master.xy[ends[:, 1]] - master.xy[ends[:, 0]]
+    length = np.hypot(d[:, 0], d[:, 1])
+    tan = d / length[:, None]
+    tn = tan[:, :, None] * normal[:, None, :] / length[:, None, None]  # t' n' / L
+    nt = np.transpose(tn, (0, 2, 1))  # n t' / L
+    alpha = np.zeros((len(t), k + 2, k + 2))  # coefficients of t' n' / L in each block
+    beta = np.zeros_like(alpha)  # ... and of n t' / L
+    a, b = k, k + 1
+    alpha[:, :k, a], alpha[:, :k, b] = shape, -shape
+    beta[:, a, :k], beta[:, b, :k] = shape, -shape
+    alpha[:, a, a], beta[:, a, a] = -(1.0 - t), -(1.0 - t)
+    alpha[:, a, b], beta[:, a, b] = 1.0 - t, -t
+    alpha[:, b, a], beta[:, b, a] = -t, 1.0 - t
+    alpha[:, b, b], beta[:, b, b] = t, t
+    blocks = (alpha[:, :, :, None, None] * tn[:, None, None]
+              + beta[:, :, :, None, None] * nt[:, None, None])  # (p, i, j, 2, 2)
+    return blocks.transpose(0, 1, 3, 2, 4).reshape(len(t), 2 * (k + 2), 2 * (k + 2))
+
+
+def _node_curvature(shape: np.ndarray, normal: np.ndarray, distance: np.ndarray
+                    ) -> np.ndarray:
+    """(p, d, d) the second derivative of a gap that is minus the distance from the
+    point to a master node, -(s s') (x) (I - n n') / distance, over the point's dofs
+    (``shape`` s: their weights in the point minus the node)."""
+    across = np.eye(2) - normal[:, :, None] * normal[:, None, :]
+    blocks = -(shape[:, :, None, None, None] * shape[:, None, :, None, None]
+               * across[:, None, None]) / distance[:, None, None, None, None]
+    size = 2 * shape.shape[1]
+    return blocks.transpose(0, 1, 3, 2, 4).reshape(len(shape), size, size)
 
 
 @dataclass
@@ -296,7 +431,7 @@ def _window(problem: ContactProblem, state: _State, reach_mm: float,
     slave, master = problem.slave, problem.master
     placed = _placed_master(problem, state.v)
     xs = slave.xy + state.u
-    gap = placed.gaps(xs)[0]
+    gap = placed.gaps(xs).gap
     longest = float(np.max(np.linalg.norm(placed.xy[placed.segments[:, 1]]
                                           - placed.xy[placed.segments[:, 0]], axis=1)))
     to_node, _ = placed.tree.query(xs)
@@ -397,8 +532,9 @@ def _matched_angle(problem: ContactProblem, f_s: np.ndarray, deformed: np.ndarra
     node = int(np.argmax(np.hypot(f_s[:, 0], f_s[:, 1])))
     placed = _placed_master(problem, v)
     mode = slave.rotation_mode.reshape(-1, 2)[node]
-    gap, seg, _ = placed.gaps((slave.xy[node] + deformed[node] + theta * mode)[None, :])
-    rate = float(mode @ placed.normals[seg[0]])  # d gap / d theta
+    proj = placed.gaps((slave.xy[node] + deformed[node] + theta * mode)[None, :])
+    gap = proj.gap
+    rate = float(mode @ proj.normal[0])  # d gap / d theta
     if not np.isfinite(gap[0]) or abs(rate) < 1e-12:
         return theta
     faces = slave.faces
@@ -434,7 +570,7 @@ def _overlap_outside(problem: ContactProblem, faces: np.ndarray, state: _State) 
     placed = _placed_master(problem, state.v)
     kernel = _Kernel(slave.faces[others], placed.segments, problem.penalty_N_per_mm3, False)
     pts, _ = kernel.points(slave.xy + state.u)
-    gap = placed.gaps(pts)[0]
+    gap = placed.gaps(pts).gap
     hit = np.bincount(kernel.face_of, gap < 0.0, minlength=len(others)) > 0
     return others[hit].tolist()
 
@@ -498,23 +634,36 @@ def _newton(problem: ContactProblem, faces: np.ndarray, m_nodes: np.ndarray, sta
         cycling = pts.active in seen and pts.active != previous
         seen.add(pts.active)
         if pi < best[0]:
-            best, best_at = (pi, _State(state.theta, state.u, state.v), pts), iteration
+            if pi < best[0] - STALL_ENERGY * abs(pi):
+                best_at = iteration
+            best = (pi, _State(state.theta, state.u, state.v), pts)
         if cycling:  # the band's edge switching between two sets of points: the
             alpha = min(alpha, 0.5)  # solution is between them, halved steps reach it
             cycles += 1
             if alpha * moved < STEP_TOLERANCE_MM:
                 _apply(state, step, alpha)
                 break
-            orbit = moved < KINK_STEP_MM and iteration - best_at > STALL_ITERATIONS
+            short = moved < max(KINK_STEP_MM, KINK_STEP_OF_OVERLAP * pts.deepest_mm)
+            orbit = short and iteration - best_at > STALL_ITERATIONS
             if cycles > MAX_CYCLES and (moved < LINE_SEARCH_FROM_MM or orbit):
                 # at a kink of the overlap itself (a master corner's medial line), where
                 # Newton's direction climbs, or on an orbit through two sets of points
-                # (the soft POM/PA66 pair's start of contact: steps of 0.1 um, the
-                # energy back where it was every four iterations), the lowest-energy
-                # state met, steps this short from the solution, is kept
-                _, kept, pts = best
+                # (the worn POM/PA66 pair's start of contact: steps of 0.1-1.6 um
+                # against an overlap of 3-5 um, the energy back where it was every four
+                # to six iterations): from the lowest-energy state met, each point in
+                # contact is held to its master segment and Newton goes on (keeping
+                # that state instead left 8 % of the torque unbalanced); an orbit of
+                # the held pairing keeps its lowest-energy state
+                _, kept, kept_pts = best
                 state.theta, state.u, state.v = kept.theta, kept.u, kept.v
-                break
+                if kernel.frozen is not None:
+                    pts = kept_pts
+                    break
+                kernel = kernel.frozen_at(kept_pts.pairing)
+                pts, pi = evaluate(state)
+                previous, seen, cycles = None, set(), 0
+                best, best_at = (np.inf, None, None), iteration
+                continue
         # far from the solution (steps over LINE_SEARCH_FROM_MM) a step that raises the
         # energy is halved; near it Newton is taken as it is, for its convergence
         searches = LINE_SEARCH if moved > LINE_SEARCH_FROM_MM else 1
@@ -665,9 +814,10 @@ def _turn_into_reach(problem: ContactProblem, state: _State, reach_mm: float) ->
     flank approaches the master when it turns)."""
     slave = problem.slave
     placed = _placed_master(problem, state.v)
-    gap, seg, _ = placed.gaps(slave.xy + state.u)
+    proj = placed.gaps(slave.xy + state.u)
+    gap = proj.gap
     mode = slave.rotation_mode.reshape(-1, 2)
-    rate = -np.einsum("ij,ij->i", mode, placed.normals[seg])
+    rate = -np.einsum("ij,ij->i", mode, proj.normal)
     ok = np.isfinite(gap) & (rate > 0.0)
     if not np.any(ok):
         return False
@@ -683,9 +833,10 @@ def _close_rigidly(problem: ContactProblem, kernel: _Kernel, s_nodes: np.ndarray
     little past it (10 nm at the base radius)."""
     slave = problem.slave
     pts, _ = kernel.points(slave.xy[s_nodes] + state.u[s_nodes])
-    gap, seg, _ = placed.gaps(pts)
+    proj = placed.gaps(pts)
+    gap = proj.gap
     pm, _ = kernel.points(slave.rotation_mode.reshape(-1, 2)[s_nodes])  # per radian
-    rate = -np.einsum("ij,ij->i", pm, placed.normals[seg])
+    rate = -np.einsum("ij,ij->i", pm, proj.normal)
     ok = np.isfinite(gap) & (rate > 0.0)
     if not np.any(ok):
         raise ContactSolveError(f"{where}: turning the pinion brings none of its flank "
