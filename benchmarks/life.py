@@ -38,16 +38,21 @@ CASES = HERE.parent / "cases"
 RESULTS = HERE / "life.json"
 
 
-def _coarse_seed(folder: Path) -> Path:
+def _coarse_seed(folder: Path, engine: str = "condensed") -> Path:
     """The seed case at the coarse test mesh (contact 0.08 mm, positions 1.5 half-widths
-    apart, scipy BDM): the life pipeline to 0.1 module within minutes, not hours."""
+    apart, scipy BDM) with ``engine``: the life pipeline to 0.1 module within minutes,
+    and the engines' lives side by side."""
     from speed_round3 import case_text
 
     text = case_text(CASES / "seed_pom_steel.toml", {"contact_size_mm": 0.08},
-                     {"band_step_fraction": 1.5, "bdm_solver": "scipy"})
-    path = folder / "seed_coarse.toml"
+                     {"band_step_fraction": 1.5, "bdm_solver": "scipy", "engine": engine})
+    path = folder / f"seed_coarse_{engine}.toml"
     path.write_text(text)
     return path
+
+
+def _coarse_seed_positions(folder: Path) -> Path:
+    return _coarse_seed(folder, "positions")
 
 
 # --dN auto at tolerance 5 % (the upper end of the advised 2-5 %): the lives need some
@@ -58,6 +63,9 @@ ITEMS = {
     "shifted-dN-N": ("run", CASES / "pom_steel_shifted_20x45.toml", ["--dN", "N"]),
     "seed-life": ("life", CASES / "seed_pom_steel.toml", ["--max-cycles", "40000000", *AUTO]),
     "seed-life-coarse": ("life", _coarse_seed, ["--max-cycles", "40000000", *AUTO]),
+    # the same with ccx solving every position: the engines' lives side by side
+    "seed-life-coarse-positions": ("life", _coarse_seed_positions,
+                                   ["--max-cycles", "40000000", *AUTO]),
     "shifted-life": ("life", CASES / "pom_steel_shifted_20x45.toml",
                      ["--max-cycles", "60000000", *AUTO]),
     # to 0.3 module by the maximum: the cap (not the mean criterion) ends it; a first run
@@ -65,6 +73,10 @@ ITEMS = {
     # puts 0.75 mm near 1.7e7 cycles
     "seed-0.3-module": ("life", CASES / "seed_pom_steel.toml",
                         ["--wear-limit-modules", "0.3", "--max-cycles", "24000000", *AUTO]),
+    # the seed without friction (mu = 0, as the position engine's recorded lives)
+    "seed-frictionless-0.3-module": ("life", CASES / "seed_pom_steel_frictionless.toml",
+                                     ["--wear-limit-modules", "0.3", "--max-cycles",
+                                      "24000000", *AUTO]),
     "shifted-default": ("run", CASES / "pom_steel_shifted_20x45.toml", []),
     # the other shipped cases to 0.3 module, caps from VDI 2736's one-pair mean life at
     # that depth (1.44e7 shifted, 1.34e7 POM/PA66 pinion) and the FE/VDI 0.99 of the
@@ -85,6 +97,7 @@ FIGURES = {"seed-life": "seed_life.png", "shifted-life": "shifted_life.png",
            "seed-0.3-module": "seed_life_0.3_module.png",
            "shifted-0.3-module": "shifted_life_0.3_module.png",
            "pom-pa66-0.3-module": "pom_pa66_life_0.3_module.png",
+           "seed-frictionless-0.3-module": "seed_frictionless_life_0.3_module.png",
            "rounded-tips-0.3-module": "rounded_tips_life_0.3_module.png"}
 
 
@@ -212,17 +225,15 @@ def render(records: dict) -> str:
              "`.venv/bin/python benchmarks/life.py` (each item one `gearwear` command, 2 ccx "
              "processes, default settings unless the command says otherwise). Machine: "
              f"{platform.machine()}, {os.cpu_count()} cores, shared with other work (wall "
-             "times drift 10-30 % and more under load).", "",
+             "times drift 10-30 % and more under load). Items named `positions-cpress/...` "
+             "are the records made before 2026-12-19, with ccx solving every position and "
+             "the wear taken from its nodal CPRESS (docs/method.md, the pressure the wear "
+             "uses); the others use the default engine unless named `-positions`.", "",
              "## Lives, FE (CalculiX) against VDI 2736 (limit in brackets)", "",
              "| case | criterion | FE life / cycles | VDI 2736 life / cycles | FE / VDI |",
              "|---|---|---|---|---|"]
-    lives = [(name, records[name][key]) for name in ("seed-life", "seed-life-coarse",
-                                                     "shifted-life", "seed-0.3-module",
-                                                     "shifted-0.3-module",
-                                                     "pom-pa66-0.3-module",
-                                                     "rounded-tips-0.3-module")
-             for key in ("life", "life_so_far", "life_0.1_module")
-             if key in records.get(name, {})]
+    lives = [(name, record[key]) for name, record in records.items()
+             for key in ("life", "life_so_far", "life_0.1_module") if key in record]
     for name, life in lives:
         for crit, fe_key, vdi_key in (("max", "fe_max", "vdi_max"),
                                       ("mean (W_m)", "fe_mean", "vdi_mean"),
@@ -259,7 +270,7 @@ def main() -> None:
     ap.add_argument("--only", nargs="*", choices=sorted(ITEMS))
     ap.add_argument("--out", type=Path, default=Path("runs/life-benchmark"))
     ap.add_argument("--render", action="store_true", help="only rewrite life.md")
-    ap.add_argument("--record", metavar="NAME", choices=sorted(FIGURES),
+    ap.add_argument("--record", metavar="NAME", choices=sorted(ITEMS),
                     help="record the run folder of a life item continued by hand (stopped, "
                          "or resumed with --resume), then exit")
     ap.add_argument("--note", default="", help="with --record: how the run was made")

@@ -45,6 +45,7 @@ KINK_STEP_MM = 1.0e-3  # steps of an orbit around a kink are this short at most
 KINK_STEP_OF_OVERLAP = 0.5  # ... or this fraction of the deepest overlap
 STALL_ITERATIONS = 4  # an orbit: this many iterations without a lower energy
 STALL_ENERGY = 1.0e-7  # relative: a smaller fall of the energy is none
+STALL_HOLD = 12  # iterations without a lower energy before the contact is held
 # converged when no unknown moves by more than this (mm; theta times the base radius:
 # K times it is 1e-3 MPa) and the points in contact stay the same
 STEP_TOLERANCE_MM = 1.0e-8
@@ -248,7 +249,17 @@ class _Points:
     deepest_mm: float = 0.0  # the largest overlap
     penalty_energy: float = 0.0  # N mm per mm: K/2 integral of the overlap squared
     spread_deg: float = 0.0  # the largest angle between master normals in contact
-    pairing: np.ndarray | None = None  # (p,) each Gauss point's master segment, -1: none
+    pairing: _Pairing | None = None  # each Gauss point's place on the master
+
+
+@dataclass(frozen=True)
+class _Pairing:
+    """Where each Gauss point of a window meets the master: segment (-1: not in
+    contact), parameter along it and normal."""
+
+    seg: np.ndarray  # (p,)
+    t: np.ndarray  # (p,)
+    normal: np.ndarray  # (p, 2)
 
 
 class _Kernel:
@@ -259,12 +270,12 @@ class _Kernel:
     where the steel tip's corner meets the worn root (docs/method.md)."""
 
     def __init__(self, slave_faces: np.ndarray, master_segments: np.ndarray, penalty: float,
-                 master_dofs: bool, frozen: np.ndarray | None = None) -> None:
+                 master_dofs: bool, frozen: _Pairing | None = None) -> None:
         self.faces = slave_faces  # indices into the window's slave nodes
         self.segments = master_segments  # indices into the window's master nodes
         self.penalty = penalty
         self.master_dofs = master_dofs  # the master's nodes are unknowns (elastic gear)
-        self.frozen = frozen  # (p,) a master segment kept for each Gauss point, -1: free
+        self.frozen = frozen  # the points in contact held where they meet the master
         xi, w = gauss_rule()
         self.face_of = np.repeat(np.arange(len(slave_faces)), xi.size)  # face of each point
         self.w = np.tile(w, len(slave_faces))
@@ -278,40 +289,69 @@ class _Kernel:
         jac = np.linalg.norm(np.einsum("pk,pkd->pd", self.dn, corners), axis=1)
         return p, jac * self.w
 
-    def frozen_at(self, pairing: np.ndarray) -> _Kernel:
-        """This kernel with each Gauss point in contact held to its master segment (the
-        gap then affine in the positions, as in ccx's contact within an increment)."""
+    def _geometric_tangent(self, xs: np.ndarray, on: np.ndarray, b: np.ndarray,
+                           gap: np.ndarray, t: np.ndarray, normal: np.ndarray,
+                           shape: np.ndarray, load: np.ndarray, master: _Master,
+                           ends: np.ndarray, at_node: np.ndarray, held: np.ndarray
+                           ) -> np.ndarray:
+        """(p, d, d) the tangent's terms of the penalty's geometry at the points ``on``
+        in contact, each about g / L of K w b b' (a quarter where a soft gear's flank is
+        indented: overlaps of 3-5 um on 18 um segments of the worn POM/PA66 pair, where
+        Newton orbited without them): the slave face stretching under the point (its
+        weight), an elastic gear's segments turning with its nodes, or, for a point
+        behind a node, the line to the node turning. A held point's gap is affine."""
+        k = self.faces.shape[1]
+        corners = xs[self.faces[self.face_of[on]]]
+        along = np.einsum("pk,pkd->pd", self.dn[on], corners)
+        along /= np.linalg.norm(along, axis=1)[:, None]
+        stretch = (self.dn[on][:, :, None] * along[:, None, :]).reshape(len(on), 2 * k)
+        out = np.zeros((len(on), b.shape[1], b.shape[1]))
+        out[:, :, :2 * k] = ((self.penalty * gap * self.w[on])[:, None, None]
+                             * b[:, :, None] * stretch[:, None, :])
+        curvature = np.zeros_like(out)
+        if self.master_dofs:
+            curvature = _gap_curvature(self.n[on], t, normal, master, ends)
+        node = np.flatnonzero(at_node)
+        if node.size:
+            curvature[node] = _node_curvature(shape[node], normal[node], -gap[node])
+        curvature[held] = 0.0
+        return out - load[:, None, None] * curvature
+
+    def frozen_at(self, pairing: _Pairing) -> _Kernel:
+        """This kernel with each Gauss point in contact held where it meets the master
+        (segment, parameter and normal): the gap n . (x - (1 - t) a - t b) is then affine
+        in the positions and the energy piecewise quadratic, as in ccx's contact within
+        an increment."""
         return _Kernel(self.faces, self.segments, self.penalty, self.master_dofs, pairing)
 
     def _held(self, pts: np.ndarray, master: _Master, gap: np.ndarray, seg: np.ndarray,
-              t: np.ndarray, normal: np.ndarray) -> None:
-        """Gap, segment, parameter and normal of the frozen points, in place."""
-        held = np.flatnonzero(self.frozen >= 0)
-        seg[held] = self.frozen[held]
-        a = master.xy[master.segments[seg[held], 0]]
-        ab = master.xy[master.segments[seg[held], 1]] - a
-        rel = pts[held] - a
-        t[held] = np.clip(np.sum(rel * ab, axis=1) / np.sum(ab * ab, axis=1), 0.0, 1.0)
-        normal[held] = master.normals[seg[held]]
-        gap[held] = np.sum(rel * normal[held], axis=1)
+              t: np.ndarray, normal: np.ndarray) -> np.ndarray:
+        """Gap, segment, parameter and normal of the held points, in place; their rows."""
+        held = np.flatnonzero(self.frozen.seg >= 0)
+        seg[held], t[held] = self.frozen.seg[held], self.frozen.t[held]
+        normal[held] = self.frozen.normal[held]
+        ends = master.segments[seg[held]]
+        on_master = ((1.0 - t[held])[:, None] * master.xy[ends[:, 0]]
+                     + t[held][:, None] * master.xy[ends[:, 1]])
+        gap[held] = np.sum((pts[held] - on_master) * normal[held], axis=1)
+        return held
 
     def evaluate(self, xs: np.ndarray, master: _Master) -> _Points:
         """Forces and tangent at slave nodes ``xs`` against the placed master."""
         n_s, n_m = len(xs), len(master.xy)
         pts, weights = self.points(xs)
         proj = master.gaps(pts)
-        gap, seg, t, normal, at_node = (proj.gap, proj.seg, proj.t, proj.normal,
-                                        proj.at_node.copy())
+        gap, seg, t, normals_all = proj.gap, proj.seg, proj.t, proj.normal
+        held = np.zeros(len(pts), dtype=bool)
         if self.frozen is not None:
-            self._held(pts, master, gap, seg, t, normal)
-            at_node[self.frozen >= 0] = False
+            held[self._held(pts, master, gap, seg, t, normals_all)] = True
         on = np.flatnonzero(gap < 0.0)
         dofs = 2 * (n_s + (n_m if self.master_dofs else 0))
         if not on.size:
             return _Points(np.zeros((n_s, 2)), np.zeros((n_m, 2)), np.zeros((dofs, dofs)),
                            frozenset())
         face = self.face_of[on]
-        normal = normal[on]
+        normal = normals_all[on]
         load = -self.penalty * gap[on] * weights[on]  # N per mm: pressure x weight
         ends = master.segments[seg[on]]
         shape, nodes = self.n[on], self.faces[face]
@@ -323,23 +363,9 @@ class _Kernel:
         idx = (2 * nodes[:, :, None] + np.arange(2)[None, None, :]).reshape(len(on), -1)
         flat = np.bincount(idx.ravel(), (load[:, None] * b).ravel(), minlength=dofs)
         outer = (self.penalty * weights[on])[:, None, None] * b[:, :, None] * b[:, None, :]
-        # the tangent's terms of the penalty's geometry, each a quarter of the first
-        # where a soft gear's flank is indented (overlaps of a quarter of a segment or
-        # a face, the worn POM/PA66 pair: without them Newton orbited): the slave face
-        # stretching under the point (its weight) ...
-        k = self.faces.shape[1]
-        along = np.einsum("pk,pkd->pd", self.dn[on], xs[self.faces[face]])
-        along /= np.linalg.norm(along, axis=1)[:, None]
-        stretch = (self.dn[on][:, :, None] * along[:, None, :]).reshape(len(on), 2 * k)
-        outer[:, :, :2 * k] += ((self.penalty * gap[on] * self.w[on])[:, None, None]
-                                * b[:, :, None] * stretch[:, None, :])
-        curvature = np.zeros_like(outer)
-        if self.master_dofs:  # ... and the segments turning with the gear's nodes, or
-            curvature = _gap_curvature(self.n[on], t[on], normal, master, ends)
-        node = np.flatnonzero(at_node[on])  # behind a node, the line to it turning
-        if node.size:
-            curvature[node] = _node_curvature(shape[node], normal[node], -gap[on][node])
-        outer -= load[:, None, None] * curvature
+        outer += self._geometric_tangent(xs, on, b, gap[on], t[on], normal, shape, load,
+                                         master, ends, proj.at_node[on] & ~held[on],
+                                         held[on])
         pairs = (idx[:, :, None] * dofs + idx[:, None, :]).ravel()
         tangent = np.bincount(pairs, outer.ravel(), minlength=dofs * dofs).reshape(dofs, dofs)
         if self.master_dofs:
@@ -352,11 +378,12 @@ class _Kernel:
         normals = master.normals[np.unique(seg[on])]
         spread = float(np.degrees(np.arccos(np.clip(np.min(normals @ normals.T), -1.0, 1.0))))
         energy = 0.5 * self.penalty * float(np.sum(weights[on] * gap[on] ** 2))
-        pairing = np.full(len(pts), -1)
-        pairing[on] = seg[on]
+        paired = np.full(len(pts), -1)
+        paired[on] = seg[on]
         active = frozenset((on * len(master.segments) + seg[on]).tolist())
         return _Points(flat[:2 * n_s].reshape(-1, 2), force_m, tangent, active,
-                       float(-gap[on].min()), energy, spread, pairing)
+                       float(-gap[on].min()), energy, spread,
+                       _Pairing(paired, t.copy(), normals_all.copy()))
 
 
 def _gap_curvature(shape: np.ndarray, t: np.ndarray, normal: np.ndarray, master: _Master,
@@ -643,27 +670,29 @@ def _newton(problem: ContactProblem, faces: np.ndarray, m_nodes: np.ndarray, sta
             if alpha * moved < STEP_TOLERANCE_MM:
                 _apply(state, step, alpha)
                 break
-            short = moved < max(KINK_STEP_MM, KINK_STEP_OF_OVERLAP * pts.deepest_mm)
-            orbit = short and iteration - best_at > STALL_ITERATIONS
-            if cycles > MAX_CYCLES and (moved < LINE_SEARCH_FROM_MM or orbit):
-                # at a kink of the overlap itself (a master corner's medial line), where
-                # Newton's direction climbs, or on an orbit through two sets of points
-                # (the worn POM/PA66 pair's start of contact: steps of 0.1-1.6 um
-                # against an overlap of 3-5 um, the energy back where it was every four
-                # to six iterations): from the lowest-energy state met, each point in
-                # contact is held to its master segment and Newton goes on (keeping
-                # that state instead left 8 % of the torque unbalanced); an orbit of
-                # the held pairing keeps its lowest-energy state
-                _, kept, kept_pts = best
-                state.theta, state.u, state.v = kept.theta, kept.u, kept.v
-                if kernel.frozen is not None:
-                    pts = kept_pts
-                    break
-                kernel = kernel.frozen_at(kept_pts.pairing)
-                pts, pi = evaluate(state)
-                previous, seen, cycles = None, set(), 0
-                best, best_at = (np.inf, None, None), iteration
-                continue
+        short = moved < max(KINK_STEP_MM, KINK_STEP_OF_OVERLAP * pts.deepest_mm)
+        kink = cycles > MAX_CYCLES and (
+            moved < LINE_SEARCH_FROM_MM or (short and iteration - best_at > STALL_ITERATIONS))
+        if kink or iteration - best_at > STALL_HOLD:
+            # at a kink of the overlap (a master corner's medial line, or where a soft
+            # gear's dented flank turns from one segment to the next), where Newton's
+            # direction climbs, or on an orbit through sets of points (the worn
+            # POM/PA66 pair's start of contact: steps of 0.1-1.6 um against overlaps of
+            # 3-5 um, the energy back where it was every four to six iterations): from
+            # the lowest-energy state met, each point in contact is held where it meets
+            # the master and Newton goes on (stopping on that state instead left 8 % of
+            # the torque unbalanced); a held solve that stalls too keeps its
+            # lowest-energy state
+            _, kept, kept_pts = best
+            state.theta, state.u, state.v = kept.theta, kept.u, kept.v
+            if kernel.frozen is not None:
+                pts = kept_pts
+                break
+            kernel = kernel.frozen_at(kept_pts.pairing)
+            pts, pi = evaluate(state)
+            previous, seen, cycles = None, set(), 0
+            best, best_at = (np.inf, None, None), iteration
+            continue
         # far from the solution (steps over LINE_SEARCH_FROM_MM) a step that raises the
         # energy is halved; near it Newton is taken as it is, for its convergence
         searches = LINE_SEARCH if moved > LINE_SEARCH_FROM_MM else 1
