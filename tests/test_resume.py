@@ -35,7 +35,10 @@ def _run(case, out, *extra, **kw):
 
 
 def test_killed_run_resumes_to_the_same_result(tmp_path):
+    """Killed inside cycle 2 of 3: the position engine, whose pass takes tens of seconds,
+    so that the kill lands inside a cycle (the condensed engine's takes about one)."""
     case = _case(tmp_path)
+    case.write_text(with_wear(case.read_text(), 'engine = "positions"'))
     full = _run(case, tmp_path / "full")
     assert full.returncode == 0, full.stderr
     # start again and kill it (SIGTERM to the whole process group) during cycle 2

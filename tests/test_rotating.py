@@ -32,7 +32,8 @@ def coarse():
     seed = load_case(CASES / "seed_pom_steel.toml")
     return replace(seed, mesh=replace(seed.mesh, contact_size_mm=0.1),
                    wear=replace(seed.wear, engine="rotating", rotating_increments=INCREMENTS,
-                                friction_coefficient=MU, quadrature="prepomax"))
+                                friction_coefficient=MU, quadrature="prepomax",
+                                bdm_solver="ccx"))  # the rotating engine's default
 
 
 @pytest.fixture(scope="module")

@@ -348,7 +348,11 @@ def test_killed_sweep_resumes_to_the_same_table(k_sweep, tmp_path):
     assert again.returncode == 2 and "--resume" in again.stderr
     resumed = _gearwear("sweep", path, "--out", out, "--resume", cwd=tmp_path)
     assert resumed.returncode == 0, resumed.stderr
-    assert f"{len(partial)} finished before, {4 - len(partial)} to run" in resumed.stdout
+    # a point whose folder was complete when the kill came counts as finished even if
+    # its row had not reached sweep.csv yet
+    before = int(re.search(r"(\d+) finished before, (\d+) to run", resumed.stdout)[1])
+    assert len(partial) <= before < 4
+    assert f"{before} finished before, {4 - before} to run" in resumed.stdout
     a = pd.read_csv(ref_out / "sweep.csv")
     b = pd.read_csv(out / "sweep.csv")
     assert list(a.columns) == list(b.columns) and len(b) == 4
