@@ -646,7 +646,11 @@ def _newton(problem: ContactProblem, faces: np.ndarray, m_nodes: np.ndarray, sta
         if abs(state.theta - theta_start) * problem.lever_mm > reach_mm:
             return pts, iteration - 1, False
         if not pts.active:
-            _close_rigidly(problem, kernel, s_nodes, probe, state, where)
+            # against the gear where it now is: an elastic gear's flank moved since the
+            # window was made (the worn POM/PA66 pair at cycle 43 closed against the old
+            # place for ever and never touched)
+            placed = _placed_master(problem, state.v, m_nodes, probe) if elastic else probe
+            _close_rigidly(problem, kernel, s_nodes, placed, state, where)
             pts, pi = evaluate(state)
             continue
         step = _newton_step(problem, state, pts, s_dofs, m_dofs, mode, rot_m, elastic,
