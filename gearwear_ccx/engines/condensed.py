@@ -27,6 +27,7 @@ from dataclasses import dataclass, field
 from pathlib import Path
 
 import numpy as np
+from threadpoolctl import threadpool_limits
 
 from ..case import Case
 from ..flank_faces import chain_faces, nodal_pressure, shape_weights
@@ -195,8 +196,12 @@ class CondensedEngine:
         bodies = self.bodies(scene, model, work, settings, f"the mesh of {label}")
         positions = pass_positions(case, scene.geo,
                                    cycle_offset(cycle, case.wear.stagger_positions))
-        results = solve_condensed_pass(scene, model, bodies, positions, self.report, label,
-                                       hint)
+        # the contact's dense algebra on a few hundred unknowns gains nothing from more
+        # BLAS threads than the run's --threads, and OpenBLAS threads spinning beside other
+        # busy processes (jobs, sweep workers) made the worn POM/PA66 pass 3.6x slower
+        with threadpool_limits(limits=settings.threads, user_api="blas"):
+            results = solve_condensed_pass(scene, model, bodies, positions, self.report,
+                                           label, hint)
         field_, rates = wear_rates(scene, pair, results)
         counts = position_counts(scene, results, bodies.exports, bodies.export_s,
                                  bodies.slowest_export_s)
