@@ -499,7 +499,13 @@ def solve_contact(problem: ContactProblem, start_angle_rad: float, where: str,
         return sol
     closing = start_angle_rad if closing_rad is None else closing_rad
     low = closing + 0.25 * max(sol.angle_rad - closing, 0.0)
-    other = _solve_from(problem, low, where, reach_mm, None)
+    try:
+        other = _solve_from(problem, low, where, reach_mm, None)
+    except ContactSolveError:
+        # the second start only looks for a lower equilibrium: the first one stands (the
+        # worn POM/PA66 pair at cycle 28: from the low start the contact spread past
+        # every window while the first solve had converged)
+        return sol
     best = other if other.energy < sol.energy else sol
     return replace(best, iterations=sol.iterations + other.iterations)
 
