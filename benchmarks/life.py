@@ -136,7 +136,7 @@ def record(name: str, out: Path, note: str = "") -> dict:
         result = life_result(limit, vdi_lives_by_body(case, limit, geo), history, cap,
                              int(frame["ccx_runs"].sum()), row["wall_s"])
         # life_result's note would blame the cap: say what happened
-        result.note = (f"stopped by hand before its end, after {result.cycles_run:,} load "
+        result.note = (f"stopped before its end, after {result.cycles_run:,} load "
                        f"cycles: maximum wear {result.max_wear_mm:.4f} mm, flank mean "
                        f"{result.mean_wear_mm:.4f} mm against the limit {limit:g} mm")
         plot_life(run, geo, case, result, history)
