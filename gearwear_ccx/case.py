@@ -8,6 +8,7 @@ names the file, the key and what is allowed, so a user can fix it without readin
 from __future__ import annotations
 
 import math
+import re
 import tomllib
 from collections.abc import Callable, Mapping
 from dataclasses import dataclass
@@ -31,8 +32,9 @@ class Material:
     def wear_coefficient_mm3_per_Nmm(self) -> float:
         """k_w in mm^3/(N mm), the unit that multiplies N/mm * mm sliding."""
         if self.wear_coefficient_mm3_per_Nm is None:
-            raise InputError(f"material {self.name!r} has no wear_coefficient_mm3_per_Nm; "
-                             f"set it under [materials.{self.name}]")
+            raise InputError(f"material {quoted(self.name)} has no "
+                             "wear_coefficient_mm3_per_Nm; set it under "
+                             f"[materials.{key_text(self.name)}]")
         return self.wear_coefficient_mm3_per_Nm / 1000.0
 
 
@@ -176,21 +178,59 @@ class Case:
 # --------------------------------------------------------------------------------------
 
 Checker = Callable[[Any], Any]
+# TOML's integers are 64-bit (tomllib reads any length): beyond them a count is no count
+TOML_INT_MIN, TOML_INT_MAX = -2**63, 2**63 - 1
+_BARE_KEY = re.compile(r"[A-Za-z0-9_-]+")
+
+
+def quoted(text: str) -> str:
+    """A string in double quotes with its unprintable characters escaped, so that a
+    message that shows it stays on one line."""
+    out = []
+    for c in text:
+        if c in '"\\':
+            out.append("\\" + c)
+        elif c.isprintable():
+            out.append(c)
+        else:
+            out.append(f"\\u{ord(c):04x}" if ord(c) <= 0xFFFF else f"\\U{ord(c):08x}")
+    return '"' + "".join(out) + '"'
+
+
+def key_text(key: str) -> str:
+    """A key as TOML writes it: bare when it can be, else quoted."""
+    return key if _BARE_KEY.fullmatch(key) else quoted(key)
+
+
+def shown(value: Any, limit: int = 80) -> str:
+    """A value in a message: its repr (one line), cut to ``limit`` characters (a list of
+    100,000 numbers is not printed whole)."""
+    if isinstance(value, int) and not isinstance(value, bool) and abs(value) > 10**30:
+        return f"an integer of {int(value.bit_length() * math.log10(2)) + 1} digits"
+    text = repr(value)
+    return text if len(text) <= limit else text[:limit - 3] + "..."
 
 
 def _number(lo: float | None = None, hi: float | None = None, *, lo_open: bool = False,
-            unit: str = "") -> Checker:
+            unit: str = "", least: float | None = None) -> Checker:
+    """A finite number in [lo, hi] ((lo, hi] with lo_open); ``least``: the smallest one
+    above lo that means something (a torque of 1e-300 N m underflows the wear to 0)."""
     def check(v: Any) -> float:
         if isinstance(v, bool) or not isinstance(v, int | float):
             raise ValueError(f"must be a number{(' in ' + unit) if unit else ''}, "
-                             f"got {type(v).__name__} {v!r}")
+                             f"got {type(v).__name__} {shown(v)}")
+        if isinstance(v, int) and not TOML_INT_MIN <= v <= TOML_INT_MAX:
+            raise ValueError(f"= {shown(v)} is past TOML's 64-bit integers")
         v = float(v)
         if not math.isfinite(v):
-            raise ValueError("must be finite")
+            raise ValueError(f"must be finite, got {v}")
         if lo is not None and (v <= lo if lo_open else v < lo):
             raise ValueError(f"must be {'>' if lo_open else '>='} {lo:g}, got {v:g}")
         if hi is not None and v > hi:
-            raise ValueError(f"must be <= {hi:g}, got {v:g}")
+            raise ValueError(f"must be <= {hi:g}{(' ' + unit) if unit else ''}, got {v:g}")
+        if least is not None and v < least:
+            raise ValueError(f"must be at least {least:g}{(' ' + unit) if unit else ''}, "
+                             f"got {v:g}")
         return v
     return check
 
@@ -198,10 +238,12 @@ def _number(lo: float | None = None, hi: float | None = None, *, lo_open: bool =
 def _integer(lo: int, hi: int | None = None) -> Checker:
     def check(v: Any) -> int:
         if isinstance(v, bool) or not isinstance(v, int):
-            raise ValueError(f"must be a whole number, got {type(v).__name__} {v!r}")
+            raise ValueError(f"must be a whole number, got {type(v).__name__} {shown(v)}")
         if v < lo or (hi is not None and v > hi):
-            raise ValueError(f"must be between {lo} and {hi}" if hi is not None
-                             else f"must be >= {lo}, got {v}")
+            raise ValueError(f"must be between {lo} and {hi}, got {shown(v)}"
+                             if hi is not None else f"must be >= {lo}, got {shown(v)}")
+        if v > TOML_INT_MAX:
+            raise ValueError(f"= {shown(v)} is past TOML's 64-bit integers")
         return v
     return check
 
@@ -209,27 +251,28 @@ def _integer(lo: int, hi: int | None = None) -> Checker:
 def _string(choices: tuple[str, ...] | None = None) -> Checker:
     def check(v: Any) -> str:
         if not isinstance(v, str) or not v.strip():
-            raise ValueError(f"must be a non-empty string, got {v!r}")
+            raise ValueError(f"must be a non-empty string, got {shown(v)}")
         if choices is not None and v not in choices:
-            raise ValueError(f"must be one of {', '.join(choices)}; got {v!r}")
+            raise ValueError(f"must be one of {', '.join(choices)}; got {shown(v)}")
         return v
     return check
 
 
 def _int_list(v: Any) -> tuple[int, ...]:
     if not isinstance(v, list) or not v:
-        raise ValueError(f"must be a non-empty list of whole numbers, got {v!r}")
+        raise ValueError(f"must be a non-empty list of whole numbers, got {shown(v)}")
     out = []
     for item in v:
-        if isinstance(item, bool) or not isinstance(item, int) or item < 1:
-            raise ValueError(f"must hold whole numbers >= 1, got {item!r}")
+        if (isinstance(item, bool) or not isinstance(item, int) or item < 1
+                or item > TOML_INT_MAX):
+            raise ValueError(f"must hold whole numbers from 1 to 2^63 - 1, got {shown(item)}")
         out.append(item)
     return tuple(out)
 
 
 def _boolean(v: Any) -> bool:
     if not isinstance(v, bool):
-        raise ValueError(f"must be true or false, got {v!r}")
+        raise ValueError(f"must be true or false, got {shown(v)}")
     return v
 
 
@@ -265,12 +308,18 @@ DEFAULT_BDM = {"positions": "ccx", "rotating": "ccx", "condensed": "scipy"}
 # condensed engine, whose positions cost milliseconds (benchmarks/condensed_defaults.md)
 DEFAULT_BAND_STEP = {"positions": 0.75, "rotating": 0.75, "condensed": 0.5}
 
+# Magnitudes past any gear (torques above 10^7 N m or below 1 uN m, modules below 0.01 mm,
+# faces over 10 m, moduli outside 1 MPa - 10^7 MPa, wear coefficients outside 1e-12 - 1
+# mm^3/(N m), mesh sizes below 0.1 um) are refused with their range, not carried on: the
+# forces, wear and element counts derived from them leave the floats (inf, or a 0 that
+# divides), as generated cases showed (tests/test_inputs_property.py).
 SCHEMA: dict[str, dict[str, tuple[Checker, Any]]] = {
     "pair": {
-        "module_mm": (_number(0.0, 100.0, lo_open=True, unit="mm"), _REQUIRED),
+        "module_mm": (_number(0.0, 100.0, lo_open=True, unit="mm", least=0.01), _REQUIRED),
         "pressure_angle_deg": (_number(10.0, 35.0, unit="degrees"), 20.0),
         "helix_angle_deg": (_helix, 0.0),
-        "face_width_mm": (_number(0.0, lo_open=True, unit="mm"), _REQUIRED),
+        "face_width_mm": (_number(0.0, 10_000.0, lo_open=True, unit="mm", least=0.01),
+                          _REQUIRED),
         "center_distance_mm": (_number(0.0, lo_open=True, unit="mm"), None),
     },
     "pinion": {
@@ -281,7 +330,8 @@ SCHEMA: dict[str, dict[str, tuple[Checker, Any]]] = {
         "material": (_string(), _REQUIRED),
     },
     "load": {
-        "torque_Nm": (_number(0.0, lo_open=True, unit="N m"), _REQUIRED),
+        "torque_Nm": (_number(0.0, 1.0e7, lo_open=True, unit="N m", least=1.0e-6),
+                      _REQUIRED),
         "cycles": (_integer(1), None),  # needed by run and vdi, not by life
     },
     "rack": {
@@ -290,8 +340,8 @@ SCHEMA: dict[str, dict[str, tuple[Checker, Any]]] = {
         "root_radius_coefficient": (_number(0.0, 0.6), 0.38),
     },
     "mesh": {
-        "contact_size_mm": (_number(0.0, lo_open=True, unit="mm"), 0.045),
-        "global_size_mm": (_number(0.0, lo_open=True, unit="mm"), 1.0),
+        "contact_size_mm": (_number(0.0, lo_open=True, unit="mm", least=1.0e-4), 0.045),
+        "global_size_mm": (_number(0.0, lo_open=True, unit="mm", least=1.0e-4), 1.0),
         "order": (_integer(1, 2), 1),
         "element": (_string(("quad", "tri")), "quad"),
         "pinion_teeth": (_integer(1, 9), 1),
@@ -325,9 +375,11 @@ SCHEMA: dict[str, dict[str, tuple[Checker, Any]]] = {
         "rotating_increments": (_integer(MIN_ROTATING_INCREMENTS, 100_000), 120),
     },
     "material": {
-        "youngs_modulus_MPa": (_number(0.0, lo_open=True, unit="MPa"), _REQUIRED),
+        "youngs_modulus_MPa": (_number(0.0, 1.0e7, lo_open=True, unit="MPa", least=1.0),
+                               _REQUIRED),
         "poisson_ratio": (_number(0.0, 0.499), _REQUIRED),
-        "wear_coefficient_mm3_per_Nm": (_number(0.0, lo_open=True, unit="mm^3/(N m)"), None),
+        "wear_coefficient_mm3_per_Nm": (_number(0.0, 1.0, lo_open=True, unit="mm^3/(N m)",
+                                                least=1.0e-12), None),
     },
 }
 # The gear takes the pinion's keys and one more: whether it wears. None (not given): it
@@ -347,7 +399,7 @@ def _section(where: str, prefix: str, table: Any, schema: Mapping[str, tuple[Che
         raise _fail(where, f"[{prefix}]", "must be a table")
     unknown = sorted(set(table) - set(schema))
     if unknown:
-        raise _fail(where, f"{prefix}.{unknown[0]}",
+        raise _fail(where, f"{prefix}.{key_text(unknown[0])}",
                     f"is not a known key; allowed: {', '.join(schema)}")
     out: dict[str, Any] = {}
     for key, (check, default) in schema.items():
@@ -371,7 +423,7 @@ def _materials(where: str, table: Any) -> dict[str, Material]:
         raise _fail(where, "[materials]", "must be a table of [materials.NAME] tables")
     for name, props in table.items():
         base = library.get(name)
-        values = _section(where, f"materials.{name}", props, SCHEMA["material"],
+        values = _section(where, f"materials.{key_text(name)}", props, SCHEMA["material"],
                           partial=base is not None)
         if base is not None:
             given = {k: v for k, v in values.items() if k in props}
@@ -393,10 +445,10 @@ def _gear_wears(where: str, wears: bool | None, material: Material) -> bool:
     if wears is None:
         return has_kw
     if wears and not has_kw:
-        raise _fail(where, f"materials.{material.name}.wear_coefficient_mm3_per_Nm",
-                    f"is needed: [gear] wears = true, so the wear of the {material.name} "
-                    f"gear is computed; set it under [materials.{material.name}], or remove "
-                    "gear.wears")
+        table = f"materials.{key_text(material.name)}"
+        raise _fail(where, f"{table}.wear_coefficient_mm3_per_Nm",
+                    f"is needed: [gear] wears = true, so the wear of the {quoted(material.name)}"
+                    f" gear is computed; set it under [{table}], or remove gear.wears")
     return wears
 
 
@@ -404,7 +456,7 @@ def _case_name(where: str, data: Mapping[str, Any]) -> str:
     """The case's name, after checking the top level's keys and required sections."""
     unknown = sorted(set(data) - set(TOP_LEVEL))
     if unknown:
-        raise _fail(where, unknown[0], f"is not a known key or section; allowed: "
+        raise _fail(where, key_text(unknown[0]), "is not a known key or section; allowed: "
                     f"{', '.join(TOP_LEVEL)}")
     for sec in REQUIRED_SECTIONS:
         if sec not in data:
@@ -412,9 +464,13 @@ def _case_name(where: str, data: Mapping[str, Any]) -> str:
     if "name" not in data:
         raise _fail(where, "name", "is missing (required)")
     try:
-        return _string()(data["name"])
+        name = _string()(data["name"])
     except ValueError as err:
         raise _fail(where, "name", str(err)) from None
+    if not name.isprintable():  # it heads the printed summaries and a line of every deck
+        raise _fail(where, "name", f"= {quoted(name)} must be one line of printable "
+                    "characters")
+    return name
 
 
 def _mesh_section(where: str, data: Mapping[str, Any], module_mm: float) -> dict:
@@ -459,12 +515,13 @@ def _chosen_materials(where: str, data: Mapping[str, Any], pin: dict, gear: dict
     chosen = {}
     for role, spec in (("pinion", pin), ("gear", gear)):
         if spec["material"] not in library:
-            raise _fail(where, f"{role}.material", f"= {spec['material']!r} is not known; "
-                        f"built in: {', '.join(BUILTIN_MATERIALS)}, or define "
-                        f"[materials.{spec['material']}]")
+            raise _fail(where, f"{role}.material", f"= {shown(spec['material'])} is not "
+                        f"known; built in: {', '.join(BUILTIN_MATERIALS)}, or define "
+                        f"[materials.{key_text(spec['material'])}]")
         chosen[role] = library[spec["material"]]
     if chosen["pinion"].wear_coefficient_mm3_per_Nm is None:
-        raise _fail(where, f"materials.{chosen['pinion'].name}.wear_coefficient_mm3_per_Nm",
+        raise _fail(where, f"materials.{key_text(chosen['pinion'].name)}"
+                    ".wear_coefficient_mm3_per_Nm",
                     "is needed: the pinion is the gear whose wear is computed")
     return chosen
 
@@ -543,8 +600,9 @@ def check_engine(case: Case, where: str = "case") -> None:
 
 def cycle_increment_form(text: str | int, what: str = "--dN") -> tuple[str, int]:
     """The form of a cycle increment as written: ("auto", 0), ("fraction", k) for N/k
-    (N alone is N/1) or ("cycles", n) for a whole number; checked before any case is
-    known, so a sweep file's dN list is refused before anything runs."""
+    (N alone is N/1) or ("cycles", n) for a whole number (``1e6`` and ``250000.0`` are
+    whole; ``1.5`` is not); checked before any case is known, so a sweep file's dN list
+    is refused before anything runs."""
     text = str(text).replace("_", "").strip()
     upper = text.upper()
     try:
@@ -554,21 +612,36 @@ def cycle_increment_form(text: str | int, what: str = "--dN") -> tuple[str, int]
             return "fraction", 1
         if upper.startswith("N/"):
             k = int(upper[2:])
-            if k < 1:
+            if not 1 <= k <= TOML_INT_MAX:
                 raise ValueError
             return "fraction", k
-        return "cycles", int(float(text))
+        try:
+            n = int(text)
+        except ValueError:
+            value = float(text)  # a whole number written as 1e6 or 250000.0
+            if not value.is_integer():  # 1.5, nan, inf
+                raise ValueError from None
+            n = int(value)
+        if abs(n) > TOML_INT_MAX:
+            raise ValueError
+        return "cycles", n
     except ValueError:
-        raise InputError(f"{what} {text!r}: give a whole number of cycles, N, N/k or auto"
-                         ) from None
+        raise InputError(f"{what} {shown(text, 40)}: give a whole number of cycles, N, N/k "
+                         "or auto") from None
 
 
-def parse_cycle_increment(text: str | int, cycles: int, what: str = "--dN") -> int | None:
+def parse_cycle_increment(text: str | int, cycles: int | None, what: str = "--dN"
+                          ) -> int | None:
     """A cycle increment for a case of ``cycles`` load cycles: a whole number, N, N/k (a
-    k-th of the cycles) or auto (None, chosen per update by the run)."""
+    k-th of the cycles) or auto (None, chosen per update by the run). Only auto does
+    without the case's cycles (a case for `gearwear life` need not give them)."""
     form, n = cycle_increment_form(text, what)
+    text = str(text).strip()
     if form == "auto":
         return None
+    if cycles is None:
+        raise InputError(f"{what} {text}: load.cycles is missing, and a cycle increment "
+                         "other than auto needs the load cycles; give load.cycles or auto")
     dn = cycles // n if form == "fraction" else n
     if dn < 1 or cycles % dn:
         raise InputError(f"{what} {text}: the cycle increment must divide the case's cycles "
@@ -576,18 +649,42 @@ def parse_cycle_increment(text: str | int, cycles: int, what: str = "--dN") -> i
     return dn
 
 
+def read_toml(path: Path, what: str, not_found: str) -> dict[str, Any]:
+    """A TOML file's data. Every way it cannot be read is an InputError that starts with
+    ``what`` (e.g. ``case file cases/x.toml``): not there (``not_found``, the whole
+    message), a folder, unreadable, not UTF-8, not TOML, nested past Python's recursion
+    limit, an integer past the 4300 digits Python converts."""
+    try:
+        raw = path.read_bytes()
+    except FileNotFoundError:
+        raise InputError(not_found) from None
+    except IsADirectoryError:
+        raise InputError(f"{what}: is a folder, not a file") from None
+    except (OSError, ValueError) as err:  # ValueError: a NUL character in the path
+        raise InputError(f"{what}: cannot be read ({getattr(err, 'strerror', None) or err})"
+                         ) from None
+    try:
+        return tomllib.loads(raw.decode("utf-8"))
+    except UnicodeDecodeError as err:
+        raise InputError(f"{what}: cannot be read: not UTF-8 text ({err.reason} at byte "
+                         f"{err.start})") from None
+    except tomllib.TOMLDecodeError as err:
+        raise InputError(f"{what}: not valid TOML ({err})") from None
+    except RecursionError:
+        raise InputError(f"{what}: not valid TOML here: arrays or inline tables nested "
+                         "too deep") from None
+    except ValueError:  # int() of a literal past sys.get_int_max_str_digits()
+        raise InputError(f"{what}: not valid TOML: an integer of more than 4300 digits "
+                         "(TOML's integers are 64-bit)") from None
+
+
 def load_case(path: str | Path) -> Case:
     """Read and check a TOML case file."""
     p = Path(path)
+    hint = (f"case file {p}: not found (give the path of a .toml case, e.g. "
+            "cases/seed_pom_steel.toml)")
     if not p.is_file():
-        raise InputError(f"case file {p}: not found (give the path of a .toml case, e.g. "
-                         "cases/seed_pom_steel.toml)")
-    try:
-        with p.open("rb") as fh:
-            data = tomllib.load(fh)
-    except tomllib.TOMLDecodeError as err:
-        raise InputError(f"case file {p}: not valid TOML ({err})") from None
-    except (OSError, UnicodeDecodeError) as err:
-        raise InputError(f"case file {p}: cannot be read ({err})") from None
+        raise InputError(f"case file {p}: is a folder, not a file" if p.is_dir() else hint)
+    data = read_toml(p, f"case file {p}", hint)
     case = parse_case(data, where=str(p))
     return Case(**{**case.__dict__, "source": p})

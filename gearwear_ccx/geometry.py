@@ -261,6 +261,9 @@ def _flank_point_and_inward_normal(gear: GearGeometry, r: float) -> tuple[np.nda
     return p, n_in
 
 
+MIN_TIP_EDGE_MODULES = 1e-4  # the smallest tip rounding modelled, in modules
+
+
 def _tip_rounding(gear: GearGeometry, name: str = "gear") -> tuple[float, np.ndarray]:
     """Radius where a tip edge circle of the given radius touches the involute, and its
     centre (tooth centre line on +y): tangent to the flank and, inside, to the tip circle."""
@@ -277,6 +280,13 @@ def _tip_rounding(gear: GearGeometry, name: str = "gear") -> tuple[float, np.nda
         raise GeometryError(
             f"{name}.tip_edge_radius_mm = {rho:g} does not fit the tooth tip (tip thickness "
             f"{gear.tip_thickness_mm:.3f} mm); use a smaller rounding")
+    # the flank's tangent is taken over 1e-6 module: a rounding not far above it is lost
+    # in rounding error (no root between the form and the tip radius)
+    least = MIN_TIP_EDGE_MODULES * gear.module_mm
+    if rho < least or f(ra) <= 0.0:
+        raise GeometryError(
+            f"{name}.tip_edge_radius_mm = {rho:g} is too small to model (below "
+            f"{MIN_TIP_EDGE_MODULES:g} module = {least:g} mm); use 0 for a sharp tip")
     r_t = brentq(f, lo, ra, xtol=1e-12)
     p, n_in = _flank_point_and_inward_normal(gear, r_t)
     return r_t, p + rho * n_in
@@ -289,22 +299,35 @@ def _centre_distance(spec: PairSpec, p1: GearGeometry, p2: GearGeometry, alpha: 
     z1, z2 = p1.teeth, p2.teeth
     a0 = spec.module_mm * (z1 + z2) / 2.0
 
-    def tight_distance(x_sum: float) -> tuple[float, float]:
-        """Centre distance and working pressure angle of a backlash-free mesh."""
+    def tight_distance(x_sum: float) -> tuple[float, float] | None:
+        """Centre distance and working pressure angle of a backlash-free mesh; None when
+        the teeth are too thin for one at any distance (inv a_w < 0: backlash even with
+        the base circles touching)."""
         inv_aw = involute(alpha) + 2.0 * math.tan(alpha) * x_sum / (z1 + z2)
+        if inv_aw < 0.0:
+            return None
         aw = inverse_involute(inv_aw)
         return a0 * math.cos(alpha) / math.cos(aw), aw
 
     if spec.center_distance_mm is None:
-        return tight_distance(p1.profile_shift + p2.profile_shift)
+        x1, x2 = p1.profile_shift, p2.profile_shift
+        tight = tight_distance(x1 + x2)
+        if tight is None:
+            x_min = -involute(alpha) * (z1 + z2) / (2.0 * math.tan(alpha))
+            raise GeometryError(
+                f"profile_shift {x1:g} (pinion) + {x2:g} (gear) = {x1 + x2:g}: teeth this "
+                "thin mesh without backlash at no center distance; use shifts that sum to "
+                f"at least {x_min:.3f}, or give pair.center_distance_mm")
+        return tight
     a = spec.center_distance_mm
-    a_tight, _ = tight_distance(p1.generating_shift + p2.generating_shift)
+    tight = tight_distance(p1.generating_shift + p2.generating_shift)
+    a_tight = tight[0] if tight is not None else a0 * math.cos(alpha)  # base circles touch
     if a < a_tight - 1e-9:
         raise GeometryError(
             f"center_distance_mm = {a:g} is smaller than {a_tight:.4f} mm, the "
             "distance at which these profile shifts mesh without backlash: the teeth "
             "would interfere; increase it or reduce the profile shifts")
-    return a, math.acos(a0 * math.cos(alpha) / a)
+    return a, math.acos(min(1.0, a0 * math.cos(alpha) / a))
 
 
 def _line_of_action(p1: GearGeometry, p2: GearGeometry, a: float, alpha_w: float
@@ -455,7 +478,10 @@ def _fillet_right(gear: GearGeometry, n_fillet: int) -> tuple[np.ndarray, float]
         cx, cy = u_c - r * phi, y_c
         dx, dy = cx - 0.0, cy - r
         d = math.hypot(dx, dy)
-        wx, wy = cx + rho * dx / d, cy + rho * dy / d
+        if d > 0.0:
+            wx, wy = cx + rho * dx / d, cy + rho * dy / d
+        else:  # the tip circle's centre runs on the pitch line (generating shift = h_fP -
+            wx, wy = cx, cy - rho  # rho_fP), here at the rolling point: the root bottom
         c, s = math.cos(phi), math.sin(phi)
         pts.append((c * wx + s * wy, -s * wx + c * wy))
     return np.array(pts), phi0

@@ -24,7 +24,7 @@ from pathlib import Path
 import numpy as np
 
 from .case import Case, MeshSettings
-from .errors import MeshError
+from .errors import GeometryError, MeshError
 from .geometry import (
     GearGeometry,
     OutlineCurve,
@@ -158,12 +158,19 @@ def is_contact_piece(c: OutlineCurve) -> bool:
     return c.kind == "tip" or (c.kind in ("flank", "lower_flank", "edge") and c.side == "ccw")
 
 
+ROOT_POINTS = 200  # a root arc's points at most (10-40 on the shipped cases)
+
+
 def _root_points(root: np.ndarray, spacing_mm: float) -> np.ndarray:
     """A root arc (about the origin, the gear's own frame) resampled at about the spacing
     of the fillet next to it: a spline through points whose spacing jumps (0.0125 mm on
     the arc, 0.046 mm at the fillet's end on the shifted pinion) swings off the outline by
     0.2 um at the joint."""
-    n = max(2, math.ceil(float(np.sum(np.hypot(*np.diff(root, axis=0).T))) / spacing_mm) + 1)
+    length = float(np.sum(np.hypot(*np.diff(root, axis=0).T)))
+    # at most ROOT_POINTS: a fillet cut by a tool tip radius near 0 starts with points
+    # 1e-10 mm apart (rack root_radius_coefficient 1e-9: 4e9 points, 31 GB)
+    spacing_mm = max(spacing_mm, length / ROOT_POINTS)
+    n = 2 if length <= 0.0 else max(2, math.ceil(length / spacing_mm) + 1)
     a0, a1 = (math.atan2(p[1], p[0]) for p in (root[0], root[-1]))
     a1 = a0 + math.remainder(a1 - a0, 2.0 * math.pi)
     angles = np.linspace(a0, a1, n)
@@ -571,9 +578,12 @@ def sector_plans(geo: PairGeometry, ms: MeshSettings,
             ("GEAR", geo.gear, ms.gear_teeth, angles[1], centers[1])):
         role = name.lower()
         rim = gg.root_radius_mm - ms.rim_depth_modules * gg.module_mm
-        if rim <= 0.2 * gg.root_radius_mm:
-            raise MeshError(f"mesh.rim_depth_modules = {ms.rim_depth_modules:g} leaves no "
-                            f"rim on the {role} (rim radius {rim:.2f} mm); reduce it")
+        if rim <= 0.2 * gg.root_radius_mm:  # the case's numbers: bad input, exit 2
+            raise GeometryError(
+                f"mesh.rim_depth_modules = {ms.rim_depth_modules:g} leaves no rim on the "
+                f"{role} (rim radius {rim:.2f} mm, not more than a fifth of its root radius "
+                f"{gg.root_radius_mm:.2f} mm); use less than "
+                f"{0.8 * gg.root_radius_mm / gg.module_mm:.2f}")
         r_active = active_start_radius(geo, role, ms.active_margin_mm)
         outline = _merged_pieces(sector_outline(
             gg, n_teeth, rim, teeth_offset=_teeth_offset(n_teeth),

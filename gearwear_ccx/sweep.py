@@ -28,7 +28,6 @@ import math
 import os
 import re
 import time
-import tomllib
 from collections.abc import Callable
 from dataclasses import dataclass
 from pathlib import Path
@@ -36,7 +35,17 @@ from typing import Any
 
 import pandas as pd
 
-from .case import SCHEMA, Case, cycle_increment_form, parse_case, parse_cycle_increment
+from .case import (
+    SCHEMA,
+    Case,
+    cycle_increment_form,
+    key_text,
+    parse_case,
+    parse_cycle_increment,
+    quoted,
+    read_toml,
+    shown,
+)
 from .cluster import dashboard_line, dask_client
 from .errors import GearwearError, InputError, one_line
 from .flank import flank_mean_wear, read_wear_profile
@@ -54,6 +63,9 @@ RESULT_COLUMNS = ("dN", "status", "message", "max_wear_mm", "mean_wear_mm", "err
 LIFE_COLUMNS = ("wear_limit_mm", "life_cycles_fe_max", "life_cycles_fe_mean",
                 "life_cycles_vdi_max", "life_cycles_vdi_mean")
 CASE_SECTIONS = tuple(s for s in SCHEMA if s != "material")
+# A point is a wear run of minutes: 10,000 of them are weeks of a cluster, and more are
+# a list mistyped (a grid of a few long lists); the points are made and checked first.
+MAX_POINTS = 10_000
 
 
 @dataclass(frozen=True)
@@ -103,23 +115,24 @@ def _check_key(where: str, key: str) -> None:
     section = parts[0]
     if section == "materials":
         if len(parts) != 3:
-            raise InputError(f"{where}: vary.\"{key}\" must be materials.NAME.KEY, e.g. "
+            raise InputError(f"{where}: vary.{quoted(key)} must be materials.NAME.KEY, e.g. "
                              "materials.POM.wear_coefficient_mm3_per_Nm")
         allowed = SCHEMA["material"]
     elif section in CASE_SECTIONS and len(parts) == 2:
         allowed = SCHEMA[section]
     else:
-        raise InputError(f"{where}: vary.\"{key}\" names no case section and key; give "
+        raise InputError(f"{where}: vary.{quoted(key)} names no case section and key; give "
                          f"SECTION.KEY with a section of {', '.join(CASE_SECTIONS)}, or "
                          "materials.NAME.KEY")
     if parts[-1] not in allowed:
-        raise InputError(f"{where}: vary.\"{key}\": {parts[-1]!r} is not a key of "
-                         f"[{'.'.join(parts[:-1])}]; allowed: {', '.join(allowed)}")
+        table = ".".join(key_text(p) for p in parts[:-1])
+        raise InputError(f"{where}: vary.{quoted(key)}: {parts[-1]!r} is not a key of "
+                         f"[{table}]; allowed: {', '.join(allowed)}")
 
 
 def _dn_label(where: str, text: Any) -> str:
     if isinstance(text, bool) or not isinstance(text, str | int):
-        raise InputError(f"{where}: run.dN holds {text!r}; give whole numbers, \"N\", "
+        raise InputError(f"{where}: run.dN holds {shown(text)}; give whole numbers, \"N\", "
                          "\"N/k\" or \"auto\"")
     form, n = cycle_increment_form(text, f"{where}: run.dN")
     if form == "auto":
@@ -132,31 +145,29 @@ def load_sweep(path: str | Path) -> Sweep:
     are checked when they run)."""
     src = Path(path)
     where = str(src)
-    try:
-        data = tomllib.loads(src.read_text())
-    except FileNotFoundError:
-        raise InputError(f"sweep file {src}: not found") from None
-    except tomllib.TOMLDecodeError as err:
-        raise InputError(f"sweep file {src}: not valid TOML ({err})") from None
+    data = read_toml(src, f"sweep file {src}", f"sweep file {src}: not found")
     unknown = sorted(set(data) - set(SWEEP_KEYS))
     if unknown:
-        raise InputError(f"{where}: {unknown[0]} is not a sweep key; allowed: "
+        raise InputError(f"{where}: {key_text(unknown[0])} is not a sweep key; allowed: "
                          f"{', '.join(SWEEP_KEYS)}")
-    if not isinstance(data.get("base"), str):
+    if not isinstance(data.get("base"), str) or not data["base"].strip():
         raise InputError(f"{where}: base is missing: give the base case file, relative to "
                          "the sweep file (base = \"seed_pom_steel.toml\")")
-    base_path = (src.parent / data["base"]).resolve()
+    if not data["base"].isprintable():
+        raise InputError(f"{where}: base = {quoted(data['base'])} holds a character no file "
+                         "name should (a line break, a NUL, ...): give the base case file")
     try:
-        base = tomllib.loads(base_path.read_text())
-    except FileNotFoundError:
-        raise InputError(f"{where}: base case {base_path} not found (base is relative to "
-                         "the sweep file)") from None
-    except tomllib.TOMLDecodeError as err:
-        raise InputError(f"{where}: base case {base_path} is not valid TOML ({err})") from None
+        base_path = (src.parent / data["base"]).resolve()
+    except (OSError, RuntimeError) as err:  # RuntimeError: a loop of symbolic links
+        raise InputError(f"{where}: base = {quoted(data['base'])} cannot be followed to a "
+                         f"file ({err})") from None
+    base = read_toml(base_path, f"{where}: base case {base_path}",
+                     f"{where}: base case {base_path} not found (base is relative to the "
+                     "sweep file)")
     mode = data.get("mode", "grid")
     if mode not in ("grid", "zip"):
         raise InputError(f"{where}: mode must be \"grid\" (every combination) or \"zip\" "
-                         f"(the lists element-wise), got {mode!r}")
+                         f"(the lists element-wise), got {shown(mode)}")
     if not isinstance(data.get("vary"), dict) or not data["vary"]:
         raise InputError(f"{where}: [vary] is missing or empty: give at least one case key "
                          "with a list of values, e.g. \"load.torque_Nm\" = [8.0, 16.0]")
@@ -164,7 +175,7 @@ def load_sweep(path: str | Path) -> Sweep:
     for key, values in vary.items():
         _check_key(where, key)
         if not isinstance(values, list) or not values:
-            raise InputError(f"{where}: vary.\"{key}\" must be a non-empty list of values")
+            raise InputError(f"{where}: vary.{quoted(key)} must be a non-empty list of values")
     lengths = {key: len(v) for key, v in vary.items()}
     if mode == "zip" and len(set(lengths.values())) > 1:
         raise InputError(f"{where}: mode = \"zip\" needs lists of equal length; got "
@@ -174,7 +185,7 @@ def load_sweep(path: str | Path) -> Sweep:
         raise InputError(f"{where}: [run] must be a table (dN, life, tolerance)")
     unknown = sorted(set(run) - set(RUN_KEYS))
     if unknown:
-        raise InputError(f"{where}: run.{unknown[0]} is not a known key; allowed: "
+        raise InputError(f"{where}: run.{key_text(unknown[0])} is not a known key; allowed: "
                          f"{', '.join(RUN_KEYS)}")
     dn = run.get("dN", ["N"])
     dn = dn if isinstance(dn, list) else [dn]
@@ -183,11 +194,18 @@ def load_sweep(path: str | Path) -> Sweep:
         raise InputError(f"{where}: run.dN is empty; give at least one, e.g. [\"N\"]")
     life = run.get("life", False)
     if not isinstance(life, bool):
-        raise InputError(f"{where}: run.life must be true or false, got {life!r}")
+        raise InputError(f"{where}: run.life must be true or false, got {shown(life)}")
     tol = run.get("tolerance", 0.02)
     if isinstance(tol, bool) or not isinstance(tol, int | float) or not 0.002 <= tol <= 0.5:
         raise InputError(f"{where}: run.tolerance (dN = auto) must be a number from 0.002 "
-                         f"to 0.5, got {tol!r}")
+                         f"to 0.5, got {shown(tol)}")
+    n_points = (math.prod(lengths.values()) if mode == "grid" else len(vary[next(iter(vary))])
+                ) * len(labels)
+    if n_points > MAX_POINTS:
+        raise InputError(f"{where}: {n_points:,} points ({mode} of "
+                         + " x ".join(str(n) for n in lengths.values())
+                         + f", {len(labels)} dN) are more than {MAX_POINTS:,}: split the "
+                         "study into several sweep files")
     return Sweep(src, base_path, base, mode, tuple(vary),
                  tuple(tuple(v) for v in vary.values()), labels, life, float(tol))
 
@@ -202,7 +220,7 @@ def _value_label(value: Any) -> str:
     elif isinstance(value, int | float | str):
         text = repr(value) if isinstance(value, float) else str(value)
     else:
-        text = json.dumps(value, separators=(",", ":"))
+        text = json.dumps(value, separators=(",", ":"), default=str)  # dates as text
     return re.sub(r"[^A-Za-z0-9.+-]+", "_", text)
 
 
@@ -249,8 +267,8 @@ def point_case_data(sweep: Sweep, values: tuple[Any, ...]) -> dict[str, Any]:
         for name in tables:
             table = table.setdefault(name, {})
             if not isinstance(table, dict):
-                raise InputError(f"{sweep.base_path}: {name} is not a table, so "
-                                 f"vary.\"{key}\" cannot be set in it")
+                raise InputError(f"{sweep.base_path}: {key_text(name)} is not a table, so "
+                                 f"vary.{quoted(key)} cannot be set in it")
         table[leaf] = value
     return data
 
@@ -321,6 +339,12 @@ def _write_json(path: Path, data: Any) -> None:
     atomic_write(path, json.dumps(data, indent=2, default=str))
 
 
+def point_case(task: dict[str, Any]) -> tuple[Case, int | None]:
+    """A point's case and cycle increment, checked (InputError) before anything runs."""
+    case = parse_case(task["case"], where=task["where"])
+    return case, parse_cycle_increment(task["dN"], case.cycles, f"{task['where']}: dN")
+
+
 def run_point(task: dict[str, Any]) -> dict[str, Any]:
     """Run one point (the Dask task): check its case, run it into its folder, and return
     its result row; any failure is the row's status and one-line message."""
@@ -331,8 +355,7 @@ def run_point(task: dict[str, Any]) -> dict[str, Any]:
         folder.mkdir(parents=True, exist_ok=True)
         _write_json(folder / "point.json", {"identity": _task_identity(task),
                                             "case": task["case"], "dN": task["dN"]})
-        case = parse_case(task["case"], where=task["where"])
-        dn = parse_cycle_increment(task["dN"], case.cycles, f"{task['where']}: dN")
+        case, dn = point_case(task)
         ccx = find_ccx(task["ccx"], os.environ)
         _run_point(case, dn, task["tolerance"], task["jobs"], folder, ccx, task["resume"],
                    task["life"])
@@ -553,5 +576,6 @@ def _run_tasks(sweep: Sweep, points: list[Point], todo: list[tuple[Point, dict]]
 
 
 __all__ = ["LIFE_COLUMNS", "RESULT_COLUMNS", "Point", "Sweep", "finished_row", "load_sweep",
-           "local_cluster_size", "point_case_data", "point_folder", "point_results",
-           "run_point", "run_sweep", "sweep_points", "sweep_table", "time_left_s", "write_table"]
+           "local_cluster_size", "point_case", "point_case_data", "point_folder",
+           "point_results", "run_point", "run_sweep", "sweep_points", "sweep_table",
+           "time_left_s", "write_table"]

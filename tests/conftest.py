@@ -10,7 +10,7 @@ from _paths import CASES
 LONG_FILES = ("test_reference.py", "test_two_body.py", "test_hard_cases.py",
               "test_run_folder.py", "test_wear_loop.py", "test_deep_wear.py",
               "test_adaptive.py", "test_sweep.py", "test_rotating.py", "test_life.py",
-              "test_resume.py")
+              "test_resume.py", "test_damaged_folders.py", "test_inputs_property.py")
 
 
 def pytest_collection_modifyitems(items):
@@ -42,3 +42,16 @@ def ccx_info():
         return find_ccx(None, os.environ)
     except SolverError as err:
         pytest.fail(f"ccx is needed for this test: {err}")
+
+
+def pytest_terminal_summary(terminalreporter):
+    """The counts tests record as their ``summary`` property (the generated inputs of
+    test_inputs_property.py: examples run, accepted, refused, tracebacks), printed at the
+    end of the run; pytest-xdist hands the properties on from its workers."""
+    lines = [value for reports in terminalreporter.stats.values() for rep in reports
+             if getattr(rep, "when", None) == "call"
+             for name, value in getattr(rep, "user_properties", ()) if name == "summary"]
+    if lines:
+        terminalreporter.write_sep("-", "generated inputs")
+        for line in lines:
+            terminalreporter.write_line(line)
