@@ -12,14 +12,62 @@ from pathlib import Path
 import click
 
 from . import __version__
-from .case import Case, load_case, parse_cycle_increment
-from .errors import GearwearError, InputError
+from .case import Case, cycle_increment_form, load_case, parse_cycle_increment, shown
+from .errors import GearwearError, InputError, one_line
 from .geometry import PairGeometry, pair_geometry
 
 
 def _fail(err: GearwearError) -> None:
-    click.echo(f"gearwear: error: {err}", err=True)
+    click.echo(f"gearwear: error: {one_line(err)}", err=True)
     sys.exit(err.exit_status)
+
+
+class _OneLineError(click.ClickException):
+    """click's usage errors (a bad option value, a missing argument) shown as every other
+    error is: one line, ``gearwear: error: ...``, naming the option and the help to read;
+    the exit status stays click's (2)."""
+
+    def __init__(self, err: click.ClickException) -> None:
+        ctx = getattr(err, "ctx", None)
+        super().__init__(one_line(err.format_message())
+                         + (f" (see `{ctx.command_path} --help`)" if ctx else ""))
+        self.exit_code = err.exit_code
+
+    def show(self, file=None) -> None:
+        click.echo(f"gearwear: error: {self.format_message()}", err=True)
+
+
+class _Finite(click.FloatRange):
+    """A float option in a range that refuses nan, which passes every comparison (click's
+    FloatRange(0.002, 0.5) takes it), and inf."""
+
+    name = "float"
+
+    def convert(self, value, param, ctx):
+        rv = super().convert(value, param, ctx)
+        if not math.isfinite(rv):
+            self.fail(f"{value!r} is not a finite number", param, ctx)
+        return rv
+
+
+class _Commands(click.Group):
+    """The command group, whose commands' usage errors come on one line (_OneLineError);
+    `gearwear` alone still prints the help."""
+
+    @staticmethod
+    def _one_line(call, *args, **kwargs):
+        try:
+            return call(*args, **kwargs)
+        except (_OneLineError, click.exceptions.NoArgsIsHelpError):
+            raise
+        except click.ClickException as err:
+            raise _OneLineError(err) from None
+
+    def make_context(self, *args, **kwargs):
+        return self._one_line(super().make_context, *args, **kwargs)
+
+    def invoke(self, ctx):
+        return self._one_line(super().invoke, ctx)
 
 
 def _load(case_path: str) -> tuple[Case, PairGeometry]:
@@ -63,7 +111,7 @@ def _summary_lines(case: Case, geo: PairGeometry) -> list[str]:
     return lines
 
 
-@click.group(context_settings={"help_option_names": ["-h", "--help"]})
+@click.group(cls=_Commands, context_settings={"help_option_names": ["-h", "--help"]})
 @click.version_option(__version__, prog_name="gearwear")
 def main() -> None:
     """Wear of polymer spur gears with CalculiX, compared with VDI 2736."""
@@ -159,7 +207,7 @@ def vdi(case_path: str, csv_path: str | None, points: int, plot_path: str | None
 @click.argument("case_path", metavar="CASE", type=click.Path(dir_okay=False))
 @click.option("--out", "out_dir", required=True, type=click.Path(),
               help="Folder for mesh.inp, mesh.vtu and mesh.png.")
-@click.option("--roll", "roll_rad", default=0.0, show_default=True, type=float,
+@click.option("--roll", "roll_rad", default=0.0, show_default=True, type=_Finite(),
               help="Pinion roll angle in rad (0: reference flanks touch at the pitch point).")
 @click.option("--no-plot", is_flag=True, help="Skip the PNG picture.")
 @click.option("--allow-large", is_flag=True,
@@ -203,7 +251,7 @@ def parse_dn(values: tuple[str, ...], case: Case) -> tuple[int | None, ...]:
 
 _LOOP_OPTIONS = (
     click.option("--tolerance", default=0.02, show_default=True,
-                 type=click.FloatRange(0.002, 0.5),
+                 type=_Finite(0.002, 0.5),
                  help="--dN auto: relative error of the final wear profile to aim at."),
     click.option("--jobs", default=2, show_default=True, type=click.IntRange(1, 256),
                  help="ccx processes running positions in parallel."),
@@ -218,7 +266,7 @@ _LOOP_OPTIONS = (
     click.option("--verbose", is_flag=True, help="Also print a line per mesh position."),
     click.option("--allow-large", is_flag=True,
                  help="Run even past [mesh] max_elements (a machine that can take it)."),
-    click.option("--ccx-timeout", type=click.FloatRange(0.0, None),
+    click.option("--ccx-timeout", type=_Finite(0.0, None),
                  help="Time limit of one ccx run in s (default: 20 times the slowest "
                       "position so far, at least 120 s; 0: none)."),
     click.option("--scheduler", metavar="ADDRESS",
@@ -286,15 +334,17 @@ def _wear_limit(case: Case, limit_mm: float | None, limit_modules: float | None)
 
 
 def _life_dn(text: str) -> int | None:
-    """--dN of a life run: auto (default) or a whole number of cycles."""
-    if text.strip().lower() == "auto":
-        return None
+    """--dN of a life run: auto (default) or a whole number of cycles (1e5 is one; 1.5,
+    inf and N/k are not)."""
     try:
-        dn = int(float(text.replace("_", "")))
-    except ValueError:
-        dn = 0
-    if dn < 1:
-        raise InputError(f"--dN {text!r}: a life run takes a whole number of cycles or auto")
+        form, dn = cycle_increment_form(text, "--dN")
+    except InputError:
+        form, dn = "", 0
+    if form == "auto":
+        return None
+    if form != "cycles" or dn < 1:
+        raise InputError(f"--dN {shown(text)}: a life run takes a whole number of cycles or "
+                         "auto")
     return dn
 
 
@@ -302,8 +352,8 @@ def _life_dn(text: str) -> int | None:
 @click.argument("case_path", metavar="CASE", type=click.Path(dir_okay=False))
 @click.option("--out", "out_dir", required=True, type=click.Path(),
               help="Run folder: life.json, life.png and the wear run's files.")
-@click.option("--wear-limit-mm", type=float, help="Allowable flank wear depth in mm.")
-@click.option("--wear-limit-modules", type=float,
+@click.option("--wear-limit-mm", type=_Finite(), help="Allowable flank wear depth in mm.")
+@click.option("--wear-limit-modules", type=_Finite(),
               help="Allowable flank wear in modules (default 0.1).")
 @click.option("--dN", "dn_value", default="auto", show_default=True,
               help="Cycle increment: a whole number or auto (first update a tenth of VDI "
@@ -330,18 +380,19 @@ def life(case_path: str, out_dir: str, wear_limit_mm: float | None,
         except GearwearError as err:
             progress.run_finished()
             _fail(err)
-    for line in life_lines(result):
-        click.echo(line)
     click.echo(f"wrote {out / 'life.json'}, {out / 'life.png'}")
+    for line in life_lines(result):  # the last says what ended it: the limit or the cap
+        click.echo(line)
 
 
 @contextlib.contextmanager
 def _reporter(quiet: bool, verbose: bool):
-    """Nothing with --quiet; a live display on a terminal; else one line per cycle."""
-    from .progress import LineReporter, LiveReporter, Reporter
+    """Only warnings (stderr) with --quiet; a live display on a terminal; else one line
+    per cycle."""
+    from .progress import LineReporter, LiveReporter, QuietReporter
 
     if quiet:
-        yield Reporter()
+        yield QuietReporter(lambda line: click.echo(line, err=True))
     elif sys.stdout.isatty():
         with LiveReporter(verbose) as live:
             yield live
@@ -358,9 +409,10 @@ def _run_models(case_path: str, out_dir: str, dn_values: tuple[str, ...],
 
     try:
         case, _ = _load(case_path)
+        # the inputs first: a bad --dN is named before the folder is made or ccx looked for
+        increments = parse_dn(dn_values, case) if dn_values else case.cycle_increments()
         out = prepare_output_dir(out_dir)
         ccx = find_ccx(ccx_path, os.environ)
-        increments = parse_dn(dn_values, case) if dn_values else case.cycle_increments()
         summaries = []
         folders = [out / f"dN_{'auto' if dn is None else dn}" for dn in increments]
         for dn, folder in zip(increments, folders, strict=True):
@@ -371,6 +423,30 @@ def _run_models(case_path: str, out_dir: str, dn_values: tuple[str, ...],
         progress.run_finished()
         _fail(err)
     return summaries, out, case
+
+
+@main.command()
+@click.argument("folder", metavar="DIR", type=click.Path(file_okay=False))
+def check(folder: str) -> None:
+    """Report a run folder's state, running nothing.
+
+    One line: finished, resumable from cycle k, or damaged (which files, why, and what
+    to do). DIR may also be a folder of run folders (the dN_* ones `gearwear run`
+    writes, a sweep's points): one line each.
+
+    Exit status 0 when every run folder is intact (finished or resumable), 2 when one is
+    damaged or DIR holds none.
+    """
+    from .folder_check import check_folders
+
+    try:
+        reports = check_folders(Path(folder))
+    except GearwearError as err:
+        _fail(err)
+    for report in reports:
+        click.echo(report.line)
+    if not all(report.intact for report in reports):
+        sys.exit(2)
 
 
 @main.command()

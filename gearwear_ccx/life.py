@@ -7,6 +7,10 @@ largest local wear depth on the active flank, and the flank-mean wear depth (the
 quantity VDI 2736 limits). VDI 2736's wear grows linearly with the load cycles, so its
 lives are the limit over the wear per cycle: of eq. 7 at its maximum on the path of
 contact, and of the mean wear W_m.
+
+While the run goes, its time left follows the same two criteria (:func:`life_outlook`):
+each one's load cycles to the limit at the rate it grew over the last update, the later
+of the two (the run stops when both are reached), or the cap when that comes first.
 """
 
 from __future__ import annotations
@@ -23,7 +27,7 @@ from .errors import InputError
 from .geometry import PairGeometry, pair_geometry
 from .increment import AdaptiveIncrement
 from .plots import plot_life
-from .progress import Reporter
+from .progress import Outlook, Reporter
 from .records import CycleRecord
 from .run_folder import atomic_write
 from .solver import CcxInfo
@@ -119,6 +123,68 @@ def stop_at_limit(limit_mm: float, bodies: tuple[str, ...] = ("pinion",)):
     return stop
 
 
+def _cycles_to(limit_mm: float, wear0_mm: float, wear1_mm: float, dn: float) -> float:
+    """Load cycles from ``wear1_mm`` to the limit at the rate of the update from
+    ``wear0_mm`` over ``dn`` cycles: 0 when reached, inf when the wear does not grow."""
+    if wear1_mm >= limit_mm:
+        return 0.0
+    rate = (wear1_mm - wear0_mm) / dn if dn > 0 else math.nan
+    return (limit_mm - wear1_mm) / rate if rate > 0.0 else math.inf
+
+
+def _about(cycles: float) -> str:
+    """Load cycles to three significant digits: an estimate, not a count."""
+    step = 10 ** max(0, math.floor(math.log10(max(cycles, 1.0))) - 2)
+    return f"{round(cycles / step) * step:,.0f}"
+
+
+def updates_left(since: int, done: int, updates: int, left: float, adaptive: bool) -> int:
+    """Updates to cover ``left`` more load cycles after ``done``, the last ``updates``
+    having gone from ``since`` to ``done``. With a fixed dN, exact. --dN auto grows its
+    increments with the cycles done (dN ~ done / rate change), ever more slowly as the
+    rate goes on changing, and unevenly (held while the roughness grows): over the last
+    two updates, their mean dN held counts too many updates (2.6 times those left at a
+    quarter of the coarse seed's life to 0.1 module, up to 3.8) and their growth held
+    too few (0.6, down to 0.4); their geometric mean was within 0.8-1.9 of the count
+    after every update of that life."""
+    if left <= 0.0:
+        return 0
+    held = left / max(1.0, (done - since) / updates)
+    if not adaptive or since <= 0:
+        return math.ceil(held - 1e-9)
+    growing = math.log1p(left / done) / math.log1p((done / since) ** (1.0 / updates) - 1.0)
+    return max(1, math.ceil(math.sqrt(held * growing)))
+
+
+def life_outlook(history: list[CycleRecord], limit_mm: float, bodies: tuple[str, ...],
+                 cap: int, adaptive: bool = False) -> Outlook:
+    """What is left of a life run after its last update: for each criterion (the
+    maximum, the flank mean; on the pair, its first flank to get there) the load cycles
+    to the limit at the rate it grew over that update (from zero at zero cycles for the
+    first); the run goes on until both are reached, or to the cap. ``adaptive``: dN is
+    chosen per update (see :func:`updates_left`)."""
+    last, prev = history[-1], (history[-2] if len(history) > 1 else None)
+    dn = last.cycles_done - (prev.cycles_done if prev else 0)
+    left = {name: min(_cycles_to(limit_mm, getattr(prev, CRITERIA[b][k]) if prev else 0.0,
+                                 getattr(last, CRITERIA[b][k]), dn) for b in bodies)
+            for k, name in enumerate(("maximum wear", "flank-mean wear"))}
+    follows = max(left, key=left.get)
+    to_cap = float(cap - last.cycles_done)
+    since, updates = (history[-3].cycles_done if len(history) > 2 else 0), min(2, len(history))
+
+    def count(cycles: float) -> int:
+        return updates_left(since, last.cycles_done, updates, cycles, adaptive)
+
+    if left[follows] >= to_cap:
+        away = ("the wear does not grow" if math.isinf(left[follows]) else
+                f"the wear limit about {_about(left[follows])} load cycles away")
+        return Outlook(to_cap, count(to_cap), "--max-cycles",
+                       f"--max-cycles ({cap:,} load cycles) comes first, {away}")
+    return Outlook(left[follows], count(left[follows]), follows,
+                   f"{follows} at {limit_mm:g} mm in about {_about(left[follows])} load "
+                   "cycles (the criterion reached last)")
+
+
 def _shortest(lives: list[float | None]) -> float | None:
     reached = [v for v in lives if v is not None]
     return min(reached) if reached else None
@@ -172,9 +238,9 @@ def life_result(limit_mm: float, vdi: dict[str, VdiLives], history: list[CycleRe
     reached = fe_max is not None and fe_mean is not None
     which = " (the deeper flank's)" if len(vdi) > 1 else ""
     note = ("both criteria reached" if reached else
-            f"the cap of {max_cycles:,} load cycles was reached first: maximum wear "
-            f"{end_max:.4f} mm, flank mean {end_mean:.4f} mm{which} against the "
-            f"limit {limit_mm:g} mm; give a larger --max-cycles")
+            f"stopped by --max-cycles at {max_cycles:,} load cycles, before the wear limit: "
+            f"maximum wear {end_max:.4f} mm, flank mean {end_mean:.4f} mm{which} against "
+            f"the limit {limit_mm:g} mm; give a larger --max-cycles")
     return LifeResult(
         wear_limit_mm=limit_mm, life_cycles_fe_max=fe_max, life_cycles_fe_mean=fe_mean,
         life_cycles_vdi_max=pair["life_cycles_vdi_max"],
@@ -294,16 +360,20 @@ def run_life(plan: LifePlan, out_dir: Path, ccx: CcxInfo,
     """Wear the pinion until both FE criteria reach the limit (or the cap) into
     ``out_dir``; write life.json and life.png there."""
     summary = run_wear(plan.case, plan.opts, out_dir, ccx, report,
-                       stop=stop_at_limit(plan.limit_mm, plan.bodies))
+                       stop=stop_at_limit(plan.limit_mm, plan.bodies),
+                       outlook=lambda h: life_outlook(h, plan.limit_mm, plan.bodies,
+                                                      plan.cap, plan.opts.cycle_increment
+                                                      is None))
     history = read_history(out_dir)
     result = life_result(plan.limit_mm, plan.vdi, history, plan.cap, summary.ccx_runs,
                          summary.runtime_s)
     write_life_json(out_dir / "life.json", result)
-    plot_life(out_dir, plan.geo, plan.case, result, history)
+    plot_life(out_dir, plan.geo, plan.case, result, history, skip=summary.damaged_files)
     return result
 
 
 __all__ = ["DEFAULT_LIMIT_MODULES", "LifeResult", "VdiLives", "check_limit", "crossing",
-           "default_max_cycles", "life_increment", "life_lines", "life_result", "plan_life",
+           "default_max_cycles", "life_increment", "life_lines", "life_outlook",
+           "life_result", "plan_life", "updates_left",
            "read_history", "run_life", "stop_at_limit", "vdi_lives", "vdi_lives_by_body",
            "write_life_json"]

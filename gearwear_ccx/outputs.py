@@ -67,11 +67,18 @@ def _nodal_wear(body: BodyWear) -> tuple[np.ndarray, np.ndarray]:
     return wear_vec, wear_raw
 
 
+def cycle_files(state: RunState) -> list[str]:
+    """The files :func:`write_cycle` writes for the state's cycle, relative to the folder:
+    all of them can be written again from the state."""
+    return [state.vtu_files[-1][1], "wear.pvd", f"cycles/wear_{state.cycle:03d}.csv",
+            "wear.csv", "history.csv"]
+
+
 def write_cycle(folder: RunFolder, state: RunState, profiles: dict[str, pd.DataFrame]
-                ) -> None:
+                ) -> list[str]:
     """The cycle's VTU (the worn meshes of the wearing bodies with their wear), the PVD
     series, the cycle's wear profile (cycles/wear_NNN.csv, and as wear.csv: one row per
-    flank node, body by body) and history.csv."""
+    flank node, body by body) and history.csv; their names (:func:`cycle_files`)."""
     bodies = [getattr(state.pair, role) for role in profiles]
     write_vtu(folder.path / state.vtu_files[-1][1], bodies)
     atomic_write(folder.path / "wear.pvd", pvd_text(state.vtu_files))
@@ -79,6 +86,7 @@ def write_cycle(folder: RunFolder, state: RunState, profiles: dict[str, pd.DataF
     folder.write_csv(f"cycles/wear_{state.cycle:03d}.csv", profile, "%.9g")
     folder.write_csv("wear.csv", profile, "%.9g")
     folder.write_csv("history.csv", pd.DataFrame([asdict(h) for h in state.history]), "%.6g")
+    return cycle_files(state)
 
 
 def cycle_record(scene: Scene, cycle: int, done: int, counts: PassCounts,

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+from collections.abc import Sequence
 from pathlib import Path
 
 import matplotlib
@@ -255,7 +256,8 @@ def plot_worn_tooth(profile, geo: PairGeometry, mesh_settings, path: Path,
     return _save(fig, path)
 
 
-def plot_life(out_dir: Path, geo: PairGeometry, case, result, history) -> Path:
+def plot_life(out_dir: Path, geo: PairGeometry, case, result, history,
+              skip: Sequence[str] = ()) -> Path:
     """life.png: wear depth against load cycles (FE maximum, flank mean, at the pitch point
     and near the root; VDI 2736's lines; the limit and the lives marked) and the worn
     flank at several stages of life over the original tooth (true scale, mm)."""
@@ -298,7 +300,7 @@ def plot_life(out_dir: Path, geo: PairGeometry, case, result, history) -> Path:
                  fontsize=10)
     ax.legend(fontsize=7, loc="upper left")
 
-    stages = _life_stages(out_dir, len(history))
+    stages = _life_stages(out_dir, len(history), skip)
     for k, outline in enumerate(tooth_outlines(geo, case.mesh.pinion_teeth)):
         ax2.plot(outline[:, 0], outline[:, 1], "k-", lw=0.8,
                  label="original tooth" if k == 0 else None)
@@ -318,10 +320,13 @@ def plot_life(out_dir: Path, geo: PairGeometry, case, result, history) -> Path:
     return _save(fig, out_dir / "life.png")
 
 
-def _life_stages(out_dir: Path, n_updates: int, count: int = 4) -> list[int]:
-    """About ``count`` cycles spread over the run (the last always), whose profiles exist."""
+def _life_stages(out_dir: Path, n_updates: int, skip: Sequence[str] = (),
+                 count: int = 4) -> list[int]:
+    """About ``count`` cycles spread over the run (the last always), whose profiles exist
+    and are not in ``skip`` (found damaged)."""
     picks = sorted({max(1, round(n_updates * (k + 1) / count)) for k in range(count)})
-    return [c for c in picks if (out_dir / "cycles" / f"wear_{c:03d}.csv").is_file()]
+    return [c for c in picks if (out_dir / "cycles" / f"wear_{c:03d}.csv").is_file()
+            and f"cycles/wear_{c:03d}.csv" not in skip]
 
 def _is_number(value) -> bool:
     return isinstance(value, int | float | np.integer | np.floating) and not isinstance(

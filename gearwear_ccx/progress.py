@@ -6,13 +6,39 @@ Python API and the tests run silent). :class:`LineReporter` prints one line per 
 command line uses :class:`LiveReporter`, a live display of the load cycles and of the
 current pass with the time left, drawn with rich (a well-kept terminal library: bars
 that redraw in place, lines that scroll above them, and a plain fallback when the output
-is no terminal).
+is no terminal). With ``--quiet`` :class:`QuietReporter` prints only the warnings, on
+stderr: what a resume did to a damaged folder is never kept from the user.
+
+The time left is the updates left times this process's time per update. A run to N load
+cycles has N - done left; a run that ends elsewhere (a life run, at its wear limit) says
+what is left with an :class:`Outlook`, and the line names what it follows.
 """
 
 from __future__ import annotations
 
+import math
 import time
 from collections.abc import Callable
+from dataclasses import dataclass
+
+
+@dataclass(frozen=True)
+class Outlook:
+    """What is left of a run after an update: load cycles and updates, what decides
+    them (``criterion``, short) and a phrase for the progress line (``text``)."""
+
+    cycles_left: float
+    updates_left: int
+    criterion: str
+    text: str
+
+
+def time_left_s(elapsed_s: float, updates_done: int, updates_left: int) -> float | None:
+    """The time the updates left take at this process's pace so far; None when nothing
+    is timed yet or nothing is left."""
+    if updates_done <= 0 or updates_left <= 0 or not math.isfinite(updates_left):
+        return None
+    return elapsed_s / updates_done * updates_left
 
 
 class Reporter:
@@ -29,11 +55,18 @@ class Reporter:
     def position_done(self, line: str) -> None:
         """One position (or increment) of the pass is solved; ``line`` describes it."""
 
-    def cycle_done(self, cycles_done: int, line: str) -> None:
-        """A geometry update is finished and on disk."""
+    def cycle_done(self, cycles_done: int, line: str, outlook: Outlook | None = None
+                   ) -> None:
+        """A geometry update is finished and on disk; ``outlook``: what is left of a run
+        that does not simply end at its load cycles."""
 
     def note(self, line: str) -> None:
         """Something the user should read (a retry, a cut-back, a resume)."""
+
+    def warning(self, line: str) -> None:
+        """Something the user must read even with --quiet (the run folder was damaged and
+        is repaired, or resumed from an older state): a note everywhere else."""
+        self.note(line)
 
     def run_finished(self) -> None:
         """The run ended (finished or failed)."""
@@ -49,20 +82,32 @@ def duration_text(seconds: float) -> str:
     return f"{s // 3600} h {s % 3600 // 60:02d} min"
 
 
+class QuietReporter(Reporter):
+    """--quiet: nothing but the warnings, through ``echo`` (stderr)."""
+
+    def __init__(self, echo: Callable[[str], None]) -> None:
+        self._echo = echo
+
+    def warning(self, line: str) -> None:
+        self._echo(f"gearwear: warning: {line}")
+
+
 class LineReporter(Reporter):
-    """One line per cycle with the time left (from the load cycles done so far); notes;
-    per-position lines only when ``verbose``."""
+    """One line per cycle with the time left (from the load cycles done so far, or the
+    run's outlook); notes; per-position lines only when ``verbose``."""
 
     def __init__(self, echo: Callable[[str], None], verbose: bool = False) -> None:
         self._echo = echo
         self._verbose = verbose
         self._total = 0
         self._start_done = 0
+        self._updates = 0  # finished by this process
         self._t0 = time.monotonic()
 
     def run_started(self, title: str, total_cycles: int, cycles_done: int = 0) -> None:
         self._total = total_cycles
         self._start_done = cycles_done
+        self._updates = 0
         self._t0 = time.monotonic()
         self._echo(title)
 
@@ -70,9 +115,16 @@ class LineReporter(Reporter):
         if self._verbose:
             self._echo(line)
 
-    def cycle_done(self, cycles_done: int, line: str) -> None:
-        left = self._time_left(cycles_done)
-        self._echo(line + (f", about {duration_text(left)} left" if left else ""))
+    def cycle_done(self, cycles_done: int, line: str, outlook: Outlook | None = None
+                   ) -> None:
+        self._updates += 1
+        if outlook is None:
+            left = self._time_left(cycles_done)
+            self._echo(line + (f", about {duration_text(left)} left" if left else ""))
+            return
+        left = time_left_s(time.monotonic() - self._t0, self._updates, outlook.updates_left)
+        self._echo(line + (f", about {duration_text(left)} left: {outlook.text}" if left
+                           else ""))
 
     def note(self, line: str) -> None:
         self._echo(line)
@@ -139,10 +191,17 @@ class LiveReporter(Reporter):
         if self._verbose:
             self._print(line)
 
-    def cycle_done(self, cycles_done: int, line: str) -> None:
+    def cycle_done(self, cycles_done: int, line: str, outlook: Outlook | None = None
+                   ) -> None:
         if self._cycles is not None:
-            self._progress.update(self._cycles, completed=cycles_done)
-        self._print(line)
+            if outlook is None:
+                self._progress.update(self._cycles, completed=cycles_done)
+            else:  # the bar's end where the run will end, not at its cap
+                self._progress.update(
+                    self._cycles, completed=cycles_done,
+                    total=cycles_done + max(0, round(outlook.cycles_left)),
+                    description=f"load cycles (until {outlook.criterion})")
+        self._print(line + (f": {outlook.text}" if outlook and outlook.updates_left else ""))
 
     def note(self, line: str) -> None:
         self._print(line)

@@ -65,3 +65,5 @@ class RunSummary:
     notes: list[str] = field(default_factory=list)
     gear_wears: bool = False
     max_wear_mm: dict[str, float] = field(default_factory=dict)  # per body
+    # files of earlier cycles found damaged at --resume (not made again: see run_folder)
+    damaged_files: list[str] = field(default_factory=list)

@@ -15,7 +15,7 @@ import time
 from collections.abc import Callable, Iterator
 from concurrent.futures import Executor
 from contextlib import contextmanager
-from dataclasses import asdict, dataclass
+from dataclasses import asdict, dataclass, replace
 from pathlib import Path
 
 import pandas as pd
@@ -29,11 +29,11 @@ from .flank_wear import WearRate
 from .guards import check_stability, update_rejection
 from .increment import AdaptiveIncrement, IncrementPlan, RateMonitor
 from .mesh import PairMesh
-from .outputs import cycle_line, cycle_record, write_cycle
+from .outputs import cycle_files, cycle_line, cycle_record, write_cycle
 from .profiles import band_weights, oscillation_ratios, wear_profile
-from .progress import Reporter
+from .progress import Outlook, Reporter
 from .records import CycleRecord, RunSummary
-from .run_folder import RunFolder, RunState, run_fingerprint
+from .run_folder import RunFolder, RunState, file_digest, run_fingerprint
 from .scene import PairState, Scene, build_scene
 from .sizing import SizeEstimate, check_size
 from .solver import CcxInfo
@@ -77,6 +77,8 @@ TIMEOUT_FLOOR_S = 120.0
 
 # stop(history) -> why the run ends here, or None to go on
 Stop = Callable[[list[CycleRecord]], str | None]
+# outlook(history) -> what is left of the run after its last update (None: N - done)
+OutlookOf = Callable[[list[CycleRecord]], Outlook]
 
 
 @dataclass(frozen=True)
@@ -94,13 +96,16 @@ class _Run:
     opts: RunOptions
     report: Reporter
     executor: Executor | None  # the Dask cluster's, with --scheduler
+    outlook: OutlookOf | None = None
 
 
 def run_wear(case: Case, opts: RunOptions, out_dir: Path, ccx: CcxInfo,
-             report: Reporter | None = None, stop: Stop | None = None) -> RunSummary:
+             report: Reporter | None = None, stop: Stop | None = None,
+             outlook: OutlookOf | None = None) -> RunSummary:
     """Run the case's load cycles in geometry updates of dN cycles (fixed, or chosen by
     ``opts.adaptive`` when ``opts.cycle_increment`` is None) into ``out_dir``; ``stop``
-    may end the run earlier (after a finished cycle, with the reason in the summary)."""
+    may end the run earlier (after a finished cycle, with the reason in the summary),
+    ``outlook`` then says what is left of it for the time left the progress shows."""
     t_start = time.perf_counter()
     report = report or Reporter()
     plan = IncrementPlan.for_run(case.load_cycles("run"), opts.cycle_increment,
@@ -112,11 +117,11 @@ def run_wear(case: Case, opts: RunOptions, out_dir: Path, ccx: CcxInfo,
     check_load(case)
     with (_position_executor(opts.scheduler, case.wear.engine, report) as executor,
           RunFolder.open(out_dir, run_fingerprint(case, plan.fingerprint),
-                         opts.resume) as folder):
+                         opts.resume, case.cycles) as folder):
         scene, pair, pm = build_scene(case)
         engine = engine_for(case, ccx, report)
         run = _Run(scene, engine, size, plan, RateMonitor.for_scene(scene), _vdi(case, scene),
-                   folder, ccx, opts, report, executor)
+                   folder, ccx, opts, report, executor, outlook)
         folder.write_run_info({"case": case.name,
                                "case_file": str(case.source) if case.source else None,
                                "cycle_increment": opts.increment_label,
@@ -125,9 +130,14 @@ def run_wear(case: Case, opts: RunOptions, out_dir: Path, ccx: CcxInfo,
         notes = [*pm.notes, _master_note(scene)]
         state = folder.state(pair)
         report.run_started(_title(run, pm, notes[-1]), case.cycles, state.done)
+        for line in folder.notes:
+            report.warning(line)
+            notes.append(line)
+        lost: list[str] = []
         if state.cycle:
             report.note(f"resuming after cycle {state.cycle} ({state.done:,} of "
                         f"{case.cycles:,} load cycles)")
+            state, lost = _restore_outputs(run, state, notes)
         while state.done < case.cycles:
             reason = stop(state.history) if stop and state.history else None
             if reason:
@@ -139,7 +149,7 @@ def run_wear(case: Case, opts: RunOptions, out_dir: Path, ccx: CcxInfo,
             except OSError as err:  # a full disk: the finished cycles stay resumable
                 raise folder.write_failed(err, state.cycle) from None
             check_stability(case, state.history, out_dir)
-        summary = _summary(run, state, pm, notes, time.perf_counter() - t_start)
+        summary = _summary(run, state, pm, notes, time.perf_counter() - t_start, lost)
         folder.write_text("summary.json", json.dumps(asdict(summary), indent=2))
     return summary
 
@@ -170,9 +180,10 @@ def _cycle(run: _Run, state: RunState) -> RunState:
         cycle=cycle, pair=pair, history=[*state.history, record],
         vtu_files=[*state.vtu_files, (done, f"cycles/cycle_{cycle:03d}.vtu")],
         ccx_runs=state.ccx_runs + record.ccx_runs, hint=solved.hint,
-        rate_first=rate if state.rate_first is None else state.rate_first)
-    write_cycle(run.folder, state, profiles)
-    run.folder.save_state(state)
+        rate_first=rate if state.rate_first is None else state.rate_first,
+        file_digests=state.file_digests)
+    written = write_cycle(run.folder, state, profiles)
+    state = run.folder.save_state(state, written)
     if not run.opts.keep_work:
         run.folder.clear_work()
     if accepted.worn.remesh is not None:
@@ -184,8 +195,41 @@ def _cycle(run: _Run, state: RunState) -> RunState:
                                  cycle)
     if warning:
         run.report.note(f"  warning: {warning}")
-    run.report.cycle_done(done, cycle_line(label, record))
+    run.report.cycle_done(done, cycle_line(label, record),
+                          run.outlook(state.history) if run.outlook else None)
     return state
+
+
+def _restore_outputs(run: _Run, state: RunState, notes: list[str]
+                     ) -> tuple[RunState, list[str]]:
+    """Check the files the resumed state recorded against their digests. Those of its
+    cycle (and history.csv, wear.csv, the PVD) are written again from the state, which
+    gives them bit for bit; an earlier cycle's cannot be (its worn mesh is gone): they
+    are named, and returned, and the run goes on without them. A kill leaves the files
+    every cycle rewrites ahead of the state: only a note, unless the run is finished."""
+    damaged = run.folder.damaged_files(state)
+    if not damaged:
+        return state, []
+    again = [n for n in cycle_files(state) if n in damaged]
+    lost = [n for n in damaged if n not in again]
+    if again:
+        written = write_cycle(run.folder, state, _profiles(run, state.pair, state.done))
+        state = replace(state, file_digests={**state.file_digests, **{
+            n: file_digest(run.folder.path / n) or "" for n in written}})
+        line = (f"{', '.join(again)} differed from the files cycle {state.cycle} recorded "
+                "(damaged, or written by a cycle a kill interrupted): written again from "
+                "the saved state")
+        own = set(again) - {"wear.pvd", "wear.csv", "history.csv"}  # only cycle k writes
+        finished = state.done >= run.scene.case.cycles
+        (run.report.warning if own or finished else run.report.note)(line)
+        notes.append(line)
+    if lost:
+        line = (f"{', '.join(f'{n} {damaged[n]}' for n in lost)}: an earlier cycle's file "
+                "cannot be made again from the saved state; the run goes on without it "
+                "(run again into another --out to have it)")
+        run.report.warning(line)
+        notes.append(line)
+    return state, lost
 
 
 def _profiles(run: _Run, pair: PairState, done: int) -> dict[str, pd.DataFrame]:
@@ -289,7 +333,7 @@ def _title(run: _Run, pm: PairMesh, master_note: str) -> str:
 
 
 def _summary(run: _Run, state: RunState, pm: PairMesh, notes: list[str],
-             runtime_s: float) -> RunSummary:
+             runtime_s: float, damaged: list[str]) -> RunSummary:
     scene, opts, case = run.scene, run.opts, run.scene.case
     history = state.history
     positions = history[-1].positions if history else run.engine.steps(scene)
@@ -304,7 +348,7 @@ def _summary(run: _Run, state: RunState, pm: PairMesh, notes: list[str],
                   "adaptive": asdict(run.plan.adaptive) if run.plan.adaptive else None,
                   "cycle_increments": [h.cycle_increment for h in history]},
         error_vs_vdi=_errors(history[-1], case.gear_wears),
-        notes=notes, gear_wears=case.gear_wears,
+        notes=notes, gear_wears=case.gear_wears, damaged_files=damaged,
         max_wear_mm={"pinion": history[-1].max_wear_mm,
                       **({"gear": history[-1].gear_max_wear_mm} if case.gear_wears else {})},
     )

@@ -122,6 +122,17 @@ def test_life_needs_no_load_cycles_but_run_does(tmp_path):
     assert res.exit_code == 2 and "load.cycles is missing" in res.output
 
 
+def _coarse_frictionless_seed(tmp_path):
+    """The frictionless seed at the coarse test mesh (0.08 mm, 1.5 half-widths, scipy BDM),
+    written as tmp_path/life.toml."""
+    text = (CASES / "seed_pom_steel_frictionless.toml").read_text()
+    text = text.replace("contact_size_mm = 0.045", "contact_size_mm = 0.08")
+    text = with_wear(text, "band_step_fraction = 1.5\nbdm_solver = \"scipy\"")
+    case = tmp_path / "life.toml"
+    case.write_text(text)
+    return case
+
+
 @pytest.mark.ccx
 def test_coarse_life_run_against_vdi(tmp_path):
     """The frictionless seed at a coarse mesh to a 0.03 mm limit with dN = 100k: both FE
@@ -131,11 +142,7 @@ def test_coarse_life_run_against_vdi(tmp_path):
     7's by 1.3-1.9 (measured 1.56): eq. 7 peaks at A, where the FE pressure, in equilibrium
     with the torque, is lower (ccx's extrapolated CPRESS peak there had made the two
     agree within 25 %). life.json with its keys, life.png written."""
-    text = (CASES / "seed_pom_steel_frictionless.toml").read_text()
-    text = text.replace("contact_size_mm = 0.045", "contact_size_mm = 0.08")
-    text = with_wear(text, "band_step_fraction = 1.5\nbdm_solver = \"scipy\"")
-    case = tmp_path / "life.toml"
-    case.write_text(text)
+    case = _coarse_frictionless_seed(tmp_path)
     out = tmp_path / "life"
     res = CliRunner().invoke(main, ["life", str(case), "--out", str(out), "--quiet",
                                     "--wear-limit-mm", "0.03", "--dN", "100000",
@@ -156,3 +163,99 @@ def test_coarse_life_run_against_vdi(tmp_path):
     assert data["cycles_run"] < 3_000_000  # stopped at the limit, not the cap
     assert (out / "life.png").stat().st_size > 10_000
     assert "flank-mean wear" in res.output
+
+
+def _linear(n_updates, dn, max_rate, mean_rate):
+    return [_rec(k * dn, max_rate * k * dn, mean_rate * k * dn)
+            for k in range(1, n_updates + 1)]
+
+
+def test_time_left_follows_the_criterion_reached_last():
+    """Linear wear growth: each criterion's load cycles left are exact, and the run goes
+    on until the later one (the flank mean, which grows slower than the maximum)."""
+    from gearwear_ccx.life import life_outlook
+
+    history = _linear(3, 100, 1e-4, 4e-5)  # at 300 cycles: max 0.03 mm, mean 0.012 mm
+    for rec in history:
+        rec.cycle_increment = 100
+    out = life_outlook(history, 0.1, ("pinion",), cap=10_000)
+    assert out.cycles_left == pytest.approx((0.1 - 0.012) / 4e-5)  # 2200 cycles
+    assert out.updates_left == 22
+    assert out.criterion == "flank-mean wear"
+    assert "flank-mean wear at 0.1 mm in about 2,200 load cycles" in out.text
+    # the maximum alone: once the mean is reached, the maximum decides
+    history[-1].mean_wear_mm = 0.2
+    out = life_outlook(history, 0.1, ("pinion",), cap=10_000)
+    assert (out.cycles_left, out.criterion) == (pytest.approx(700.0), "maximum wear")
+
+
+def test_time_left_uses_the_last_update_rate_and_the_cap():
+    """The rate is the last update's (wear slowing down after running in), and a cap
+    that comes before the limit is what the time left follows."""
+    from gearwear_ccx.life import life_outlook
+
+    history = [_rec(100, 0.02, 0.01), _rec(200, 0.03, 0.015)]  # rates 1e-4, 5e-5 now
+    for rec in history:
+        rec.cycle_increment = 100
+    out = life_outlook(history, 0.1, ("pinion",), cap=100_000)
+    assert out.cycles_left == pytest.approx((0.1 - 0.015) / 5e-5)  # 1700
+    assert out.criterion == "flank-mean wear"
+    capped = life_outlook(history, 0.1, ("pinion",), cap=1000)
+    assert (capped.cycles_left, capped.updates_left) == (800.0, 8)
+    assert capped.criterion == "--max-cycles" and "--max-cycles (1,000" in capped.text
+    # wear that no longer grows never reaches the limit: the cap decides
+    history[-1].mean_wear_mm = 0.01
+    assert life_outlook(history, 0.1, ("pinion",), cap=100_000).criterion == "--max-cycles"
+
+
+def test_time_left_of_a_pair_is_its_first_flank_per_criterion():
+    """Both flanks wearing: a criterion is reached when either flank reaches it."""
+    from gearwear_ccx.life import life_outlook
+
+    history = _linear(2, 100, 1e-4, 2e-5)
+    for rec in history:  # the gear's mean grows twice as fast as the pinion's
+        rec.gear_max_wear_mm, rec.gear_mean_wear_mm = 0.5 * rec.max_wear_mm, 4e-5 * rec.cycles_done
+    out = life_outlook(history, 0.1, ("pinion", "gear"), cap=100_000)
+    assert out.cycles_left == pytest.approx((0.1 - 0.008) / 4e-5)  # the gear's mean
+    assert out.criterion == "flank-mean wear"
+
+
+def test_the_note_of_a_capped_life_names_max_cycles():
+    from gearwear_ccx.life import VdiLives, life_lines, life_result
+
+    vdi = {"pinion": VdiLives(1e-3, 1e-4, 100.0, 1000.0, 500.0)}
+    res = life_result(0.1, vdi, [_rec(100, 0.04, 0.01)], 100, 1, 1.0)
+    assert not res.reached
+    assert "stopped by --max-cycles at 100 load cycles" in life_lines(res)[-1]
+
+
+@pytest.mark.ccx
+def test_a_life_run_stopped_by_its_cap_says_so(tmp_path):
+    """Two updates to a cap far below the life: the time left after the first follows the
+    cap (the limit is further away, at the wear rate of that update), and the final line
+    says the run stopped at --max-cycles, not at the limit."""
+    case = _coarse_frictionless_seed(tmp_path)
+    out = tmp_path / "life"
+    res = CliRunner().invoke(main, ["life", str(case), "--out", str(out), "--wear-limit-mm",
+                                    "0.03", "--dN", "100000", "--max-cycles", "200000"])
+    assert res.exit_code == 0, res.output
+    lines = res.output.strip().splitlines()
+    first = next(line for line in lines if line.startswith("cycle 1/"))
+    assert "left: --max-cycles (200,000 load cycles) comes first, the wear limit about" in first
+    assert "stopped by --max-cycles at 200,000 load cycles, before the wear limit" in lines[-1]
+    data = json.loads((out / "life.json").read_text())
+    assert not data["reached"] and data["cycles_run"] == 200_000
+
+
+def test_updates_left_with_auto_dn_lie_between_its_two_bounds():
+    """The last two updates went from 50 to 200 cycles (dN 75 on average, the cycles
+    doubling per update), 1400 left: held at 75 cycles, 18.7 updates; growing as fast as
+    they did, 3 (200 -> 1600); the estimate is their geometric mean. A fixed dN is
+    exact."""
+    from gearwear_ccx.life import updates_left
+
+    assert updates_left(100, 200, 1, 1400.0, adaptive=False) == 14
+    assert updates_left(0, 200, 2, 1400.0, adaptive=False) == 14  # dN 100 from the start
+    assert updates_left(50, 200, 2, 1400.0, adaptive=True) == 8  # sqrt(18.7 * 3) = 7.5
+    assert updates_left(0, 100, 1, 1400.0, adaptive=True) == 14  # the first: nothing grew
+    assert updates_left(50, 200, 2, 0.0, adaptive=True) == 0

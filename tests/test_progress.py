@@ -73,3 +73,32 @@ def test_wear_magnification_is_round_and_stops_at_true_scale():
     assert wear_magnification(0.03) == 10.0  # 16.7 wanted: the round factor below
     assert wear_magnification(0.002) == 200.0
     assert wear_magnification(0.75) == 1.0  # deep wear: true scale
+
+
+def test_time_left_from_an_outlook_counts_updates(monkeypatch):
+    """A run with an outlook (a life run) times its updates: two updates in 20 s and 5
+    left take 50 s; the line says what the estimate follows."""
+    from gearwear_ccx.progress import Outlook, time_left_s
+
+    clock = iter([0.0, 0.0, 10.0, 20.0])  # created, started, two updates done
+    monkeypatch.setattr("gearwear_ccx.progress.time.monotonic", lambda: next(clock))
+    lines = []
+    rep = LineReporter(lines.append)
+    rep.run_started("life", 1_000_000)
+    rep.cycle_done(100, "cycle 1 done", Outlook(900.0, 9, "maximum wear", "to the max"))
+    rep.cycle_done(200, "cycle 2 done", Outlook(500.0, 5, "flank-mean wear", "the mean"))
+    assert lines[-2] == "cycle 1 done, about 1 min 30 s left: to the max"
+    assert lines[-1] == "cycle 2 done, about 50 s left: the mean"
+    assert time_left_s(20.0, 2, 0) is None and time_left_s(0.0, 0, 3) is None
+
+
+def test_quiet_prints_only_warnings():
+    from gearwear_ccx.progress import QuietReporter
+
+    lines = []
+    rep = QuietReporter(lines.append)
+    rep.run_started("title", 10)
+    rep.note("a note")
+    rep.cycle_done(5, "cycle 1 done")
+    rep.warning("state.npz was damaged")
+    assert lines == ["gearwear: warning: state.npz was damaged"]
