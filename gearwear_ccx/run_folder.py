@@ -383,8 +383,7 @@ class RunFolder:
         relative to the folder) and its own; the state it replaces stays as
         state_prev.npz. Written aside and renamed, state.npz there at every moment: a
         kill never leaves the folder without its last finished cycle."""
-        state = replace(state, file_digests={
-            **state.file_digests, **{n: file_digest(self.path / n) or "" for n in written}})
+        state = self.with_digests(state, written)
         path = self.path / STATE
         tmp = path.with_name(path.name + ".tmp")
         write_state_file(tmp, {**state.to_arrays(), "fingerprint": self.fingerprint,
@@ -394,6 +393,12 @@ class RunFolder:
         tmp.replace(path)
         self._rotate = True
         return state
+
+    def with_digests(self, state: RunState, written: Sequence[str]) -> RunState:
+        """``state`` recording the digests of the files ``written`` (relative to the
+        folder) as they now are."""
+        return replace(state, file_digests={
+            **state.file_digests, **{n: file_digest(self.path / n) or "" for n in written}})
 
     def damaged_files(self, state: RunState) -> dict[str, str]:
         """The files ``state`` recorded that are not as recorded: name -> why."""

@@ -15,7 +15,7 @@ import time
 from collections.abc import Callable, Iterator
 from concurrent.futures import Executor
 from contextlib import contextmanager
-from dataclasses import asdict, dataclass, replace
+from dataclasses import asdict, dataclass
 from pathlib import Path
 
 import pandas as pd
@@ -33,7 +33,7 @@ from .outputs import cycle_files, cycle_line, cycle_record, write_cycle
 from .profiles import band_weights, oscillation_ratios, wear_profile
 from .progress import Outlook, Reporter
 from .records import CycleRecord, RunSummary
-from .run_folder import RunFolder, RunState, file_digest, run_fingerprint
+from .run_folder import RunFolder, RunState, run_fingerprint
 from .scene import PairState, Scene, build_scene
 from .sizing import SizeEstimate, check_size
 from .solver import CcxInfo
@@ -214,8 +214,7 @@ def _restore_outputs(run: _Run, state: RunState, notes: list[str]
     lost = [n for n in damaged if n not in again]
     if again:
         written = write_cycle(run.folder, state, _profiles(run, state.pair, state.done))
-        state = replace(state, file_digests={**state.file_digests, **{
-            n: file_digest(run.folder.path / n) or "" for n in written}})
+        state = run.folder.with_digests(state, written)
         line = (f"{', '.join(again)} differed from the files cycle {state.cycle} recorded "
                 "(damaged, or written by a cycle a kill interrupted): written again from "
                 "the saved state")
