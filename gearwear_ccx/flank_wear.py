@@ -24,8 +24,12 @@ from dataclasses import dataclass, replace
 
 import numpy as np
 
-from .mesh import GearMesh, WornOutline
+from .mesh import GearMesh, WornNodes, WornOutline
 from .wear import SurfaceChain, chain_coordinates_on, smooth, surface_chains, worn_outline
+
+# A re-meshed chain whose nodes all lie this close to the worn chain's is the same chain
+# (mesh_pair with WornNodes puts them there to round-off).
+KEPT_NODE_TOLERANCE_MM = 1e-9
 
 
 @dataclass(frozen=True)
@@ -148,14 +152,40 @@ class BodyWear:
                                               for k in range(2)]))
         return worn_outline(self.origin.xy, self.origin.s0, at_origin)
 
+    def worn_nodes(self) -> WornNodes:
+        """The worn contact surface a re-mesh keeps (mesh_pair): every chain node's unworn
+        place and where the applied wear puts it, corners marked."""
+        quadratic = any(t in ("tri6", "quad8") for t in self.base.elements)
+        unworn = [self.origin.place(i, s) for i, s in enumerate(self.s0)]
+        corner = [np.arange(len(s)) % 2 == 0 if quadratic else np.ones(len(s), bool)
+                  for s in self.s0]
+        return WornNodes(np.vstack(unworn), np.vstack([self.worn_xy(i)
+                                                       for i in range(len(self.s0))]),
+                         np.concatenate(corner))
+
+    def _kept_nodes(self, chain: int, new_xy: np.ndarray) -> bool:
+        """Whether a new chain is this chain's worn nodes, node for node (a re-mesh from
+        :meth:`worn_nodes`), so its wear passes over without interpolation."""
+        worn = self.worn_xy(chain)
+        return (new_xy.shape == worn.shape
+                and float(np.max(np.hypot(*(new_xy - worn).T))) <= KEPT_NODE_TOLERANCE_MM)
+
     def remeshed(self, mesh: GearMesh, smoothing_passes: int, smoothing: str) -> BodyWear:
-        """The state carried over to a new mesh of the worn outline: each new chain node
-        gets the original arc coordinate of its place on the current chain, and the raw
-        and applied wear there; the new mesh is the base (nothing left for the BDM)."""
+        """The state carried over to a new mesh of the worn outline; the new mesh is the
+        base (nothing left for the BDM). A chain that kept its nodes keeps their original
+        arc coordinates and wear as they are; on any other chain each new node gets the
+        original arc coordinate of its place on the current chain, and the raw and applied
+        wear interpolated there."""
         chains = match_chains(mesh, self.origin)
         s0, raw, applied, smoothed = [], [], [], []
         for i, ch in enumerate(chains):
             new_xy = chain_nodes_xy(mesh, ch)
+            if self._kept_nodes(i, new_xy):
+                s0.append(self.s0[i].copy())
+                raw.append(self.raw[i].copy())
+                applied.append(self.applied[i].copy())
+                smoothed.append(smooth(raw[-1], ch, smoothing_passes, smoothing))
+                continue
             s0_new = chain_coordinates_on(self.worn_xy(i), self.s0[i], new_xy)
             order = np.argsort(self.s0[i])
             s = self.s0[i][order]

@@ -697,3 +697,87 @@ def active_start_radius(pair: PairGeometry, which: str, margin_mm: float = 0.0) 
     g_form = math.sqrt(max(gear.form_radius_mm**2 - rb**2, 0.0))
     g_start = math.sqrt(max(g_low**2 - 2.0 * rb * margin_mm, g_form**2))
     return math.hypot(rb, g_start)
+
+
+# --------------------------------------------------------------------------------------
+# Points on polylines (the worn surfaces the wear and the re-mesh work on)
+# --------------------------------------------------------------------------------------
+
+def _nearest_all(points: np.ndarray, polyline: np.ndarray
+                 ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """nearest_segment by measuring every segment."""
+    a = polyline[:-1]
+    ab = polyline[1:] - a
+    ab2 = np.einsum("ij,ij->i", ab, ab)
+    rel = points[:, None, :] - a[None, :, :]
+    t = np.clip(np.einsum("pij,ij->pi", rel, ab) / ab2[None, :], 0.0, 1.0)
+    proj = a[None] + t[..., None] * ab[None]
+    dist = np.linalg.norm(points[:, None, :] - proj, axis=2)
+    k = np.argmin(dist, axis=1)
+    rows = np.arange(len(points))
+    return k, t[rows, k], dist[rows, k]
+
+
+NEAREST_SAMPLES = 12  # the samples whose segments nearest_segment measures first
+
+
+def _segment_samples(polyline: np.ndarray) -> tuple[np.ndarray, np.ndarray, float]:
+    """Points along every segment at most the median segment length apart (each end
+    too), the segment of each, and that spacing."""
+    d = np.hypot(*np.diff(polyline, axis=0).T)
+    spacing = float(np.median(d)) if d.size else 0.0
+    parts = np.maximum(1, np.ceil(d / max(spacing, 1e-300) - 1e-9).astype(np.int64))
+    owner = np.repeat(np.arange(d.size), parts + 1)
+    start = np.repeat(np.cumsum(parts + 1) - (parts + 1), parts + 1)
+    t = (np.arange(owner.size) - start) / np.repeat(parts, parts + 1)
+    a = polyline[owner]
+    return a + t[:, None] * (polyline[owner + 1] - a), owner, spacing
+
+
+def nearest_segment(points: np.ndarray, polyline: np.ndarray
+                    ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Nearest point of each point on a polyline: (segment index, parameter 0..1 along
+    it, distance; of equally near segments the first).
+
+    Exact, by candidates: every segment is sampled at most a spacing h apart (the median
+    segment length, ends included) and the segments of the NEAREST_SAMPLES samples
+    nearest the point (a KD-tree's) are measured. Any other segment has all its samples
+    at least R (the farthest of those) away, and its pieces between samples are no longer
+    than h, so none of its points is nearer than sqrt(R^2 - h^2 / 4); where the best
+    candidate is nearer than that it is the nearest segment, elsewhere every segment is
+    measured."""
+    points = np.asarray(points, dtype=float).reshape(-1, 2)
+    n_seg = len(polyline) - 1
+    if n_seg <= NEAREST_SAMPLES or len(points) < 8:
+        return _nearest_all(points, polyline)
+    from scipy.spatial import cKDTree
+
+    samples, owner, spacing = _segment_samples(polyline)
+    dist_s, near = cKDTree(samples).query(points, k=NEAREST_SAMPLES)
+    cand = np.sort(owner[near], axis=1)
+    a = polyline[cand]
+    ab = polyline[cand + 1] - a
+    rel = points[:, None, :] - a
+    t = np.clip(np.einsum("pij,pij->pi", rel, ab) / np.einsum("pij,pij->pi", ab, ab), 0.0, 1.0)
+    proj = a + t[..., None] * ab  # as _nearest_all, so that ties fall the same way
+    dist = np.linalg.norm(points[:, None, :] - proj, axis=2)
+    best = np.argmin(dist, axis=1)  # sorted candidates: the first of equals
+    rows = np.arange(len(points))
+    out_k, out_t, out_d = cand[rows, best], t[rows, best], dist[rows, best]
+    rest = np.flatnonzero(dist_s[:, -1] ** 2 - 0.25 * spacing ** 2
+                          <= out_d ** 2 * (1.0 + 1e-12))
+    if rest.size:
+        out_k[rest], out_t[rest], out_d[rest] = _nearest_all(points[rest], polyline)
+    return out_k, out_t, out_d
+
+
+def project_on_polyline(points: np.ndarray, polyline: np.ndarray,
+                        arc_reference: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Nearest point of each point on a polyline: (arc coordinate, distance).
+
+    The arc coordinate uses ``arc_reference`` (the undeformed arc length of the
+    polyline's vertices), so a deformed polyline maps back to material coordinates.
+    """
+    k, t, dist = nearest_segment(points, polyline)
+    seg_len_ref = np.diff(arc_reference)
+    return arc_reference[k] + t * seg_len_ref[k], dist

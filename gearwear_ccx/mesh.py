@@ -6,10 +6,13 @@ element connectivity in CalculiX/Abaqus node order, node sets and element-face s
 named as the decks use them. Node and element ids are unique over the pair (pinion
 first), so both gears go into one deck without renumbering.
 
-A worn gear is re-meshed from its worn outline (``mesh_pair(..., worn=...)``): the points
-of its contact pieces are moved by a caller's function and the curves through them become
-splines; every other piece, the node sets, surfaces and the size field stay as for the
-unworn gear, so the wear loop can swap a degraded mesh for a fresh one.
+A worn gear is re-meshed from its worn outline (``mesh_pair(..., worn=...)``): either the
+points of its contact pieces are moved by a caller's function and the curves through them
+become splines, or (:class:`WornNodes`, what the wear loop uses) the contact pieces are
+the worn mesh's own surface, a straight edge between each pair of its contact nodes, so the
+new mesh has those very nodes and the wear they carry passes over node for node. Every
+other piece, the node sets, surfaces and the size field stay as for the unworn gear, so
+the wear loop can swap a degraded mesh for a fresh one.
 """
 
 from __future__ import annotations
@@ -18,7 +21,7 @@ import contextlib
 import math
 import time
 from collections.abc import Callable, Iterator, Mapping
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 from pathlib import Path
 
 import numpy as np
@@ -33,6 +36,7 @@ from .geometry import (
     mesh_angles,
     pair_geometry,
     place,
+    project_on_polyline,
     sector_outline,
 )
 
@@ -48,6 +52,31 @@ FACE_CORNERS = {3: [(0, 1), (1, 2), (2, 0)], 4: [(0, 1), (1, 2), (2, 3), (3, 0)]
 # (n, 2) points of a gear's contact pieces, in the frame of the gear's mesh at pinion roll 0
 # (GearMesh.coordinates of ``mesh_pair(case)``) -> where the worn flank has moved them.
 WornOutline = Callable[[np.ndarray], np.ndarray]
+
+
+@dataclass(frozen=True)
+class WornNodes:
+    """A gear's worn contact surface as its mesh carries it (roll 0 frame, as
+    :data:`WornOutline`): the contact nodes' unworn places, where the wear has moved them,
+    and which of them are element corners (the rest are mid-side nodes of quadratic
+    elements). The new mesh keeps these nodes: its contact edges join the corners in the
+    order of the unworn outline and its mid-side nodes are put back where they were."""
+
+    original_xy: np.ndarray  # (n, 2)
+    worn_xy: np.ndarray  # (n, 2)
+    corner: np.ndarray  # (n,) bool
+
+    def __post_init__(self):
+        n = len(self.original_xy)
+        if (np.shape(self.original_xy) != (n, 2) or np.shape(self.worn_xy) != (n, 2)
+                or np.shape(self.corner) != (n,) or n < 2):
+            raise ValueError("worn nodes need (n, 2) unworn and worn places and (n,) corner "
+                             f"flags, n >= 2; got {np.shape(self.original_xy)}, "
+                             f"{np.shape(self.worn_xy)}, {np.shape(self.corner)}")
+        if not (np.all(np.isfinite(self.original_xy)) and np.all(np.isfinite(self.worn_xy))):
+            raise MeshError("the worn contact nodes hold NaN or inf")
+
+
 WORN_ROLES = ("pinion", "gear")
 # gmsh joins two triangles into a quad only above this quality (its default, 0.01, lets
 # through quads with a straight corner on a coarse boundary: scaled Jacobian 0.045 on the
@@ -244,17 +273,63 @@ def _worn_resolution(outline: list[OutlineCurve], contact_size_mm: float) -> dic
             "n_arc": max(OUTLINE_RESOLUTION["n_arc"], points_for("tip", 0.5))}
 
 
+def _pieces_through_nodes(pieces: list[np.ndarray], nodes: WornNodes) -> list[np.ndarray]:
+    """The worn corner nodes on each contact piece (``pieces``: the unworn pieces' points,
+    roll 0 frame), in the piece's direction. A node belongs to the piece its unworn place
+    is nearest to; a piece's end node (the joint with the next piece) belongs to both."""
+    unworn = nodes.original_xy[nodes.corner]
+    worn = nodes.worn_xy[nodes.corner]
+    arcs = [np.concatenate([[0.0], np.cumsum(np.hypot(*np.diff(p, axis=0).T))])
+            for p in pieces]
+    along, dist = zip(*(project_on_polyline(unworn, p, a) for p, a in zip(pieces, arcs,
+                                                                            strict=True)),
+                      strict=True)
+    owner = np.argmin(np.vstack(dist), axis=0)
+    out = []
+    for i, p in enumerate(pieces):
+        members = owner == i
+        for end in (p[0], p[-1]):
+            members[int(np.argmin(np.hypot(*(unworn - end).T)))] = True
+        order = np.argsort(along[i][members], kind="stable")
+        if members.sum() < 2:
+            raise MeshError("internal: a contact piece holds fewer than two worn nodes")
+        out.append(worn[members][order])
+    return out
+
+
+def _moved_contact_pieces(at_roll0: list[np.ndarray], worn: WornOutline | WornNodes,
+                          role: str) -> list[np.ndarray | None]:
+    """The worn points of each contact piece (roll 0 frame), or None for a piece the wear
+    did not move (it keeps its unworn construction). Worn nodes replace every contact
+    piece once any node has moved, so the new mesh keeps all of them."""
+    if isinstance(worn, WornNodes):
+        if np.max(np.hypot(*(worn.worn_xy - worn.original_xy).T)) <= MOVED_TOLERANCE_MM:
+            return [None] * len(at_roll0)
+        return list(_pieces_through_nodes(at_roll0, worn))
+    stacked = np.vstack(at_roll0)
+    moved = np.asarray(worn(stacked.copy()), dtype=float)
+    if moved.shape != stacked.shape or not np.all(np.isfinite(moved)):
+        raise MeshError(f"the worn outline of the {role} must return finite (n, 2) points for "
+                        f"the {stacked.shape} it was given; it returned {moved.shape}"
+                        + ("" if moved.shape != stacked.shape else " with NaN or inf"))
+    splits = np.cumsum([len(p) for p in at_roll0])[:-1]
+    return [p1 if np.max(np.hypot(*(p1 - p0).T)) > MOVED_TOLERANCE_MM else None
+            for p0, p1 in zip(at_roll0, np.split(moved, splits), strict=True)]
+
+
 def _placed_outline(outline: list[OutlineCurve], dense: list[OutlineCurve] | None,
-                    angle: float, center: tuple[float, float], worn: WornOutline | None,
-                    worn_angle: float, role: str) -> tuple[list[np.ndarray], list[bool]]:
+                    angle: float, center: tuple[float, float],
+                    worn: WornOutline | WornNodes | None, worn_angle: float, role: str
+                    ) -> tuple[list[np.ndarray], list[bool]]:
     """Each piece's points in the pair frame and whether they are still the exact unworn ones.
 
     ``worn`` moves the contact pieces' points (taken from ``dense``, the same outline at
-    :func:`_worn_resolution`), given as placed at ``worn_angle`` (roll 0); the result is
-    turned on to ``angle``. A piece moved by no more than MOVED_TOLERANCE_MM keeps its
-    unworn points. A joint between a moved and an unmoved piece takes the moved position,
-    and the unmoved piece follows it smoothly (its displacement fades to zero along it),
-    so the shared point stays one point without a kink.
+    :func:`_worn_resolution`), or gives the worn nodes they run through, as placed at
+    ``worn_angle`` (roll 0); the result is turned on to ``angle``. A piece moved by no
+    more than MOVED_TOLERANCE_MM keeps its unworn points. A joint between a moved and an
+    unmoved piece takes the moved position, and the unmoved piece follows it smoothly
+    (its displacement fades to zero along it), so the shared point stays one point
+    without a kink.
     """
     placed = [place(c.points, angle, center) for c in outline]
     exact = [True] * len(outline)
@@ -265,15 +340,8 @@ def _placed_outline(outline: list[OutlineCurve], dense: list[OutlineCurve] | Non
                                                       for c in outline]:
         raise MeshError("internal: the dense outline has other pieces than the outline")
     at_roll0 = [place(dense[i].points, worn_angle, center) for i in contact]
-    stacked = np.vstack(at_roll0)
-    moved = np.asarray(worn(stacked.copy()), dtype=float)
-    if moved.shape != stacked.shape or not np.all(np.isfinite(moved)):
-        raise MeshError(f"the worn outline of the {role} must return finite (n, 2) points for "
-                        f"the {stacked.shape} it was given; it returned {moved.shape}"
-                        + ("" if moved.shape != stacked.shape else " with NaN or inf"))
-    splits = np.cumsum([len(p) for p in at_roll0])[:-1]
-    for i, p0, p1 in zip(contact, at_roll0, np.split(moved, splits), strict=True):
-        if np.max(np.hypot(*(p1 - p0).T)) > MOVED_TOLERANCE_MM:
+    for i, p1 in zip(contact, _moved_contact_pieces(at_roll0, worn, role), strict=True):
+        if p1 is not None:
             placed[i] = place(p1 - np.asarray(center), angle - worn_angle, center)
             exact[i] = False
     n = len(outline)
@@ -333,13 +401,16 @@ def _check_worn_outline(placed: list[np.ndarray], exact: list[bool], role: str) 
 
 
 def _build_gear_geometry(gmsh, outline: list[OutlineCurve], placed: list[np.ndarray],
-                         exact: list[bool], center: tuple[float, float]) -> _Built:
+                         exact: list[bool], center: tuple[float, float],
+                         edges: list[bool] | None = None) -> _Built:
     """Points, curves and the plane surface of one gear in gmsh's built-in kernel.
 
     ``placed`` are the pieces' points in the pair frame; a piece whose points are no longer
     ``exact`` (worn, or following a worn neighbour) is a spline through them even where the
-    unworn piece is a circle arc.
+    unworn piece is a circle arc, and a piece marked in ``edges`` (worn nodes) is a chain
+    of straight lines, one element edge each.
     """
+    edges = edges or [False] * len(outline)
     geo = gmsh.model.geo
     cx, cy = center
     center_tag = geo.addPoint(cx, cy, 0.0)
@@ -367,6 +438,14 @@ def _build_gear_geometry(gmsh, outline: list[OutlineCurve], placed: list[np.ndar
                 t1 = geo.addCircleArc(start, center_tag, mid_tag)
                 curve_tags.append((t1, c))
                 tag = geo.addCircleArc(mid_tag, center_tag, end)
+        elif edges[i]:
+            inner = [geo.addPoint(p[0], p[1], 0.0) for p in pts[1:-1]]
+            ends = [start, *inner, end]
+            for a, b in zip(ends[:-2], ends[1:-1], strict=True):
+                curve_tags.append((geo.addLine(a, b), c))
+                geo.mesh.setTransfiniteCurve(curve_tags[-1][0], 2)
+            tag = geo.addLine(ends[-2], end)
+            geo.mesh.setTransfiniteCurve(tag, 2)
         elif c.kind == "side" or len(pts) == 2:
             tag = geo.addLine(start, end)
         else:
@@ -647,7 +726,10 @@ def mesh_pair(case: Case, pinion_roll_rad: float = 0.0, geo: PairGeometry | None
                                             worn.get(plan.role), angles0[index], plan.role)
             if not all(exact):
                 _check_worn_outline(placed, exact, plan.role)
-            built.append(_build_gear_geometry(gmsh, plan.outline, placed, exact, plan.center))
+            edges = [isinstance(worn.get(plan.role), WornNodes) and not e
+                     and is_contact_piece(c) for c, e in zip(plan.outline, exact, strict=True)]
+            built.append(_build_gear_geometry(gmsh, plan.outline, placed, exact, plan.center,
+                                              edges))
         gmsh.model.geo.synchronize()
         _set_size_field(gmsh, built, SizeField.from_settings(ms))
         opt = gmsh.option
@@ -668,8 +750,11 @@ def mesh_pair(case: Case, pinion_roll_rad: float = 0.0, geo: PairGeometry | None
                             "mesh.contact_size_mm or mesh.element = \"tri\"") from None
         meshes = []
         node_offset = elem_offset = 0
-        for p, b in zip(plans, built, strict=True):
+        for index, (p, b) in enumerate(zip(plans, built, strict=True)):
             gm = _extract(gmsh, b, p.name, p.center, p.angle_rad, node_offset, elem_offset)
+            if isinstance(worn.get(p.role), WornNodes):
+                gm = _mid_side_nodes_kept(gm, worn[p.role], p.angle_rad - angles0[index],
+                                          p.center)
             meshes.append(gm)
             node_offset += gm.n_nodes
             elem_offset += gm.n_elements
@@ -680,6 +765,29 @@ def mesh_pair(case: Case, pinion_roll_rad: float = 0.0, geo: PairGeometry | None
     return PairMesh(pinion=meshes[0], gear=meshes[1], settings=ms,
                     pinion_roll_rad=pinion_roll_rad, mesh_time_s=time.perf_counter() - t0,
                     notes=tuple(notes))
+
+
+def _mid_side_nodes_kept(gm: GearMesh, nodes: WornNodes, turn_rad: float,
+                        center: tuple[float, float]) -> GearMesh:
+    """Quadratic elements: gmsh puts a contact edge's mid-side node at the middle of its
+    straight line; it goes back to where the worn mesh had it (the corners are already
+    there), so the new contact surface is the old one node for node."""
+    mids = ~nodes.corner
+    if not mids.any():
+        return gm
+    from scipy.spatial import cKDTree
+
+    contact = gm.node_sets["CONTACT"]
+    rows = np.searchsorted(gm.node_ids, contact)
+    target = place(nodes.worn_xy[mids] - np.asarray(center), turn_rad, center)
+    dist, near = cKDTree(gm.coordinates[rows]).query(target)
+    spacing = float(np.median(np.hypot(*np.diff(target, axis=0).T)))
+    if np.any(dist > 0.5 * spacing):
+        raise MeshError(f"internal: the {gm.name} re-mesh lost a mid-side contact node "
+                        f"({float(np.max(dist)):.2e} mm from where it was)")
+    coordinates = gm.coordinates.copy()
+    coordinates[rows[near]] = target
+    return replace(gm, coordinates=coordinates)
 
 
 def contact_layer(gm: GearMesh, surface: str = "CONTACT") -> GearMesh:

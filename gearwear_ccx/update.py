@@ -126,7 +126,7 @@ def apply_wear(scene: Scene, pair: PairState, rates: dict[str, WearRate], dn: in
     if not reasons:
         return WornState(new, float(quality), bdm_runs=runs)
     pm = mesh_pair(scene.case, 0.0, scene.geo,
-                   worn={role: bodies[role].worn_outline() for role in rates})
+                   worn={role: bodies[role].worn_nodes() for role in rates})
     remeshed = new.remeshed(scene, pm)
     after = min(check_mesh_valid(getattr(remeshed, role).mesh, what) for role in rates)
     return WornState(remeshed, after, Remesh("; ".join(reasons), pair.pinion.base.n_elements,

@@ -59,7 +59,7 @@ def seed_passes(ccx, tmp_path_factory):
                       CcxSettings(ccx), "test")
     assert worn.remesh is None  # 0.12 mm: the BDM carries it (2.6 elements)
     rate_bdm = _pass_rate(scene, worn.pair, work / "p1", ccx)
-    pm = mesh_pair(case, 0.0, scene.geo, worn={"pinion": worn.pair.pinion.worn_outline()})
+    pm = mesh_pair(case, 0.0, scene.geo, worn={"pinion": worn.pair.pinion.worn_nodes()})
     remeshed = worn.pair.remeshed(scene, pm)
     rate_remeshed = _pass_rate(scene, remeshed, work / "p2", ccx)
     return scene, pair, rate0, worn.pair, rate_bdm, remeshed, rate_remeshed
@@ -85,27 +85,23 @@ def test_remeshing_an_unworn_tooth_keeps_the_wear_rate(seed_passes, ccx, tmp_pat
 
 def test_remeshing_a_worn_tooth_against_the_bdm_mesh(seed_passes):
     """After 10^6 cycles of wear (0.12 mm, still carried by the BDM mesh) the pair
-    re-meshed from its worn outline gives the next update's wear within 1.5 % of the pass
-    on the BDM mesh (measured 1.47 % with the condensed engine and the equilibrium
-    pressure, mu = 0.25; 1.31 % with the position engine and ccx's CPRESS, mu = 0). The
-    difference is two long waves of about 2 % of the peak in the double-contact stretches
-    (the load split between the pairs), not the outline (an outline on the BDM mesh's
-    own polyline gave 1.33 %): the unworn tooth meshed at a 2 % larger contact size moved
-    the rate by 1.09 %, so 1 % is the default mesh's own mesh-to-mesh scatter
-    (docs/life.md; both figures of the position engine). The carried
-    wear is the applied wear at the same places."""
+    re-meshed from its worn nodes (the loop's re-mesh: the contact surface is the worn
+    mesh's own, node for node) gives the next update's wear within 0.5 % of the pass on
+    the BDM mesh (measured 0.287 % with the condensed engine; 1.47 % when the re-mesh
+    was a spline through the worn outline with new contact nodes). What remains is the
+    tooth's interior, meshed afresh. The carried wear is the applied wear of the same
+    nodes, to the last bit."""
     scene, _, _, bdm_pair, rate_bdm, remeshed, rate_remeshed = seed_passes
     change = _band_change(scene, remeshed, rate_bdm, rate_remeshed)
     print(f"worn re-mesh: next update's wear changed {change * 100:.3f} % in the band")
-    assert change < 0.015
+    assert change < 0.005
     old, new = bdm_pair.pinion, remeshed.pinion
-    ref = 0
-    at_new = np.column_stack([np.interp(new.s0[ref], old.s0[ref], old.applied[ref][:, k])
-                              for k in range(2)])
-    assert np.max(np.abs(new.applied[ref] - at_new)) < 1e-9
-    # the new chain lies on the worn surface: its nodes where the carried wear puts them
-    moved = new.origin.place(ref, new.s0[ref]) + new.applied[ref]
-    assert np.max(np.hypot(*(new.current_xy(ref) - moved).T)) < 2e-3
+    for i in range(len(old.chains)):
+        assert np.array_equal(new.s0[i], old.s0[i])
+        assert np.array_equal(new.raw[i], old.raw[i])
+        assert np.array_equal(new.applied[i], old.applied[i])
+        # the new chain's nodes are where the wear has put the old ones
+        assert np.max(np.hypot(*(new.current_xy(i) - old.worn_xy(i)).T)) < 1e-9
 
 
 def _shifted(tmp_path, cycles_line=None, extra=""):
@@ -161,3 +157,37 @@ def test_a_run_killed_after_a_remesh_resumes_to_the_same_wear(tmp_path):
     assert np.max(np.abs(a["wear_mm"] - b["wear_mm"])) < 1e-9
     hist = pd.read_csv(tmp_path / "killed" / "dN_1000000" / "history.csv")
     assert hist["remeshed"].sum() >= 1
+
+
+def test_one_update_at_twice_the_wear_coefficient_doubles_the_wear_through_a_remesh(
+        ccx, tmp_path):
+    """The shipped shifted POM/steel pair, one update at k_w and at 2 k_w (each its own
+    pass), dN chosen so that the first stays on the BDM mesh and the second re-meshes: the
+    wear doubles at every flank node to 0.1 % and the flank mean to 1e-4 (the re-mesh
+    keeps the worn nodes), and the re-mesh is no worse a mesh than the one it replaces
+    (before the re-mesh: 0.05467 -> 0.10743 mm, x 1.965, with new contact nodes)."""
+    base = load_case(CASES / "pom_steel_shifted_20x45.toml")
+    base = replace(base, wear=replace(base.wear, bdm_solver="scipy"))
+    limit_mm = base.wear.remesh_wear_elements * base.mesh.contact_size_mm
+    worn = {}
+    for factor in (1, 2):
+        mat = base.pinion_material
+        case = replace(base, pinion_material=replace(
+            mat, wear_coefficient_mm3_per_Nm=factor * mat.wear_coefficient_mm3_per_Nm))
+        scene, pair, _ = build_scene(case)
+        rate = _pass_rate(scene, pair, tmp_path / f"pass{factor}", ccx)
+        if factor == 1:  # 0.9 of the re-mesh limit at k_w (raw), so ~1.8 at 2 k_w
+            dn = int(0.9 * limit_mm / float(np.max(rate.per_cycle_mm)))
+        worn[factor] = apply_wear(scene, pair, {"pinion": rate}, dn, tmp_path / "bdm",
+                                  CcxSettings(ccx), "test")
+    assert worn[1].remesh is None and worn[2].remesh is not None
+    assert worn[2].remesh.quality_after >= worn[2].remesh.quality_before
+    one, two = worn[1].pair.pinion, worn[2].pair.pinion
+    depth = [np.linalg.norm(np.vstack(b.applied), axis=1) for b in (one, two)]
+    worn_nodes = depth[0] > 1e-3 * depth[0].max()
+    ratio = depth[1][worn_nodes] / depth[0][worn_nodes]
+    print(f"2 k_w / k_w through a re-mesh: wear ratio {ratio.min():.6f}-{ratio.max():.6f}, "
+          f"peak {depth[0].max():.5f} -> {depth[1].max():.5f} mm, mesh quality "
+          f"{worn[2].remesh.quality_before:.3f} -> {worn[2].remesh.quality_after:.3f}")
+    assert np.all(np.abs(ratio - 2.0) < 2e-3)
+    assert abs(depth[1].mean() / depth[0].mean() - 2.0) < 2e-4

@@ -2,6 +2,7 @@
 flank, sound elements; and carrying chain coordinates from an old mesh to a new one."""
 
 import math
+from dataclasses import replace
 
 import numpy as np
 import pytest
@@ -322,3 +323,35 @@ def test_worn_outline_from_the_wear_on_the_chain(seed):
     assert np.max(distance_to(xy, worn(unworn))) < 1e-3
     zero = worn_outline([x0], [chain.arc_length(x0)], [np.zeros_like(x0)])
     assert np.array_equal(zero(unworn), unworn)
+
+
+@pytest.mark.parametrize("order", [1, 2])
+def test_worn_nodes_remesh_keeps_every_contact_node(seed, order):
+    """The wear loop's re-mesh (WornNodes): a sine of 0.06 mm of wear on every pinion
+    flank, the pinion meshed again from its worn contact nodes: the new CONTACT chains are
+    the worn nodes one for one (corners and, for quadratic elements, mid-side nodes, to
+    1e-9 mm), the body's wear passes over unchanged, and the mesh is sound. Nothing moved:
+    the unworn mesh exactly."""
+    from gearwear_ccx.flank_wear import BodyWear
+
+    case, _ = seed
+    case = replace(case, mesh=replace(case.mesh, order=order))
+    geo = pair_geometry(case.pair)
+    old = mesh_pair(case, geo=geo)
+    body = BodyWear.fresh("pinion", old.pinion)
+    unmoved = mesh_pair(case, geo=geo, worn={"pinion": body.worn_nodes()})
+    assert np.array_equal(unmoved.pinion.coordinates, old.pinion.coordinates)
+    shape = involute_wear(geo.pinion, (0.0, 0.0), geo.pinion.form_radius_mm, 0.06)
+    applied = [shape(body.current_xy(i)) - body.current_xy(i) for i in range(len(body.chains))]
+    worn_body = replace(body, raw=applied, applied=applied)
+    nodes = worn_body.worn_nodes()
+    assert nodes.corner.sum() < len(nodes.corner) if order == 2 else nodes.corner.all()
+    new = mesh_pair(case, geo=geo, worn={"pinion": nodes})
+    check_mesh_valid(new.pinion, "test")
+    carried = worn_body.remeshed(new.pinion, case.wear.smoothing_passes, case.wear.smoothing)
+    for i in range(len(body.chains)):
+        assert len(carried.chains[i].node_ids) == len(body.chains[i].node_ids)
+        assert np.max(np.hypot(*(carried.current_xy(i) - worn_body.worn_xy(i)).T)) < 1e-9
+        assert np.array_equal(carried.applied[i], applied[i])
+        assert np.array_equal(carried.s0[i], body.s0[i])
+    assert min_scaled_jacobian(new.pinion) >= 0.9 * min_scaled_jacobian(old.pinion)

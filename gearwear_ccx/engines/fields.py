@@ -19,16 +19,15 @@ from typing import Protocol
 import numpy as np
 
 from ..flank_wear import WearRate
+from ..geometry import nearest_segment, project_on_polyline
 from ..positions import Position
 from ..scene import ContactModel, PairState, Scene, chain_xy, reference_chain, rotate_about
 from ..wear import (
     PassField,
     SurfaceChain,
     archard_depth,
-    nearest_segment,
     outward_normals,
     pressure_slide_integral,
-    project_on_polyline,
 )
 from .seam import PassCounts
 
