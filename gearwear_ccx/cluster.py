@@ -12,6 +12,13 @@ from typing import Any
 
 from .errors import InputError, one_line
 
+# Worker deaths a task survives on our LocalCluster (Dask's own rescheduling): one, so a
+# point or position whose worker is killed is run again once, and a task that kills its
+# worker each time (a ccx that eats the memory) is not run a third time. A cluster given
+# by --scheduler keeps its own setting (distributed.scheduler.allowed-failures, 3 by
+# default).
+ALLOWED_FAILURES = 1
+
 
 @contextmanager
 def dask_client(scheduler: str | None, workers: int) -> Iterator[Any]:
@@ -31,9 +38,14 @@ def dask_client(scheduler: str | None, workers: int) -> Iterator[Any]:
         with client:
             yield client
         return
-    with (LocalCluster(n_workers=workers, threads_per_worker=1, processes=True,
-                       dashboard_address=":0", silence_logs=logging.ERROR) as cluster,
-          Client(cluster) as client):
+    import dask
+
+    # the scheduler (in this process) reads it when it starts: a task whose worker dies
+    # runs once more elsewhere, then fails with KilledWorker instead of trying again
+    with dask.config.set({"distributed.scheduler.allowed-failures": ALLOWED_FAILURES}):
+        cluster = LocalCluster(n_workers=workers, threads_per_worker=1, processes=True,
+                               dashboard_address=":0", silence_logs=logging.ERROR)
+    with cluster, Client(cluster) as client:
         yield client
 
 
@@ -46,4 +58,4 @@ def dashboard_line(client: Any) -> str | None:
     return f"dashboard: {link}"
 
 
-__all__ = ["dashboard_line", "dask_client"]
+__all__ = ["ALLOWED_FAILURES", "dashboard_line", "dask_client"]

@@ -163,6 +163,19 @@ class BodyWear:
                                                        for i in range(len(self.s0))]),
                          np.concatenate(corner))
 
+    def shortest_edge_ratio(self) -> float:
+        """The least ratio, over the chains' edges, of the worn edge's length along the
+        unworn edge to the unworn length. Wear moves nodes inward along their normals,
+        which converge at a convex corner (the tip): edges there shrink and, worn deep
+        enough, turn back (below 0). A re-mesh that keeps the nodes keeps that squeeze."""
+        ratios = []
+        for i, s in enumerate(self.s0):
+            unworn = np.diff(self.origin.place(i, s), axis=0)
+            worn = np.diff(self.worn_xy(i), axis=0)
+            ratios.append(np.einsum("ij,ij->i", unworn, worn)
+                          / np.einsum("ij,ij->i", unworn, unworn))
+        return float(np.min(np.concatenate(ratios)))
+
     def _kept_nodes(self, chain: int, new_xy: np.ndarray) -> bool:
         """Whether a new chain is this chain's worn nodes, node for node (a re-mesh from
         :meth:`worn_nodes`), so its wear passes over without interpolation."""

@@ -415,8 +415,9 @@ class RunFolder:
         return self.path / name
 
     def work_dir(self, name: str) -> Path:
-        """A folder under work/ for the ccx runs of the cycle in progress."""
-        return self.path / "work" / name
+        """A folder under work/ for the ccx runs of the cycle in progress: an absolute
+        path, as a Dask worker (another process, another working directory) needs it."""
+        return self.path.resolve() / "work" / name
 
     def clear_work(self) -> None:
         shutil.rmtree(self.path / "work", ignore_errors=True)

@@ -345,21 +345,37 @@ def point_case(task: dict[str, Any]) -> tuple[Case, int | None]:
     return case, parse_cycle_increment(task["dN"], case.cycles, f"{task['where']}: dN")
 
 
+def started_before(task: dict[str, Any]) -> bool:
+    """Whether an earlier attempt began this very point in its folder: a worker that died
+    in it (Dask runs the task again) or a sweep that was stopped (--resume)."""
+    try:
+        saved = json.loads((Path(task["folder"]) / "point.json").read_text())
+    except (OSError, ValueError):
+        return False
+    return isinstance(saved, dict) and saved.get("identity") == _task_identity(task)
+
+
 def run_point(task: dict[str, Any]) -> dict[str, Any]:
     """Run one point (the Dask task): check its case, run it into its folder, and return
-    its result row; any failure is the row's status and one-line message."""
+    its result row; any failure is the row's status and one-line message. A point an
+    earlier attempt began resumes from that attempt's last saved cycle (the run folder
+    checks what it resumes), and its row says so."""
     t0 = time.perf_counter()
     folder = Path(task["folder"])
     row: dict[str, Any] = {"status": "failed", "message": ""}
     try:
         folder.mkdir(parents=True, exist_ok=True)
+        again = started_before(task)
         _write_json(folder / "point.json", {"identity": _task_identity(task),
                                             "case": task["case"], "dN": task["dN"]})
         case, dn = point_case(task)
         ccx = find_ccx(task["ccx"], os.environ)
-        _run_point(case, dn, task["tolerance"], task["jobs"], folder, ccx, task["resume"],
-                   task["life"])
+        _run_point(case, dn, task["tolerance"], task["jobs"], folder, ccx,
+                   task["resume"] or again, task["life"])
         row.update(point_results(case, folder, task["life"]), status="done")
+        if again:
+            row["message"] = ("finished by a second attempt, resumed from the saved cycles "
+                              "of one that stopped (a worker that died, or a sweep stopped)")
     except GearwearError as err:
         row["message"] = one_line(err)
     except Exception as err:  # a bug must not take the rest of the sweep with it
@@ -517,6 +533,16 @@ def run_sweep(sweep: Sweep, out_dir: Path, *, scheduler: str | None = None,
     return table
 
 
+def task_failure(err: BaseException) -> str:
+    """The row message of a point whose Dask task did not return: what happened and
+    what to do (its folder keeps the cycles it saved)."""
+    if type(err).__name__ == "KilledWorker":
+        return ("the Dask worker running this point died, and again on the retry (out of "
+                "memory? killed?); its saved cycles are kept: finish it with --resume")
+    return (f"the Dask task failed: {type(err).__name__}: {one_line(err)}; its saved "
+            "cycles are kept: finish it with --resume")
+
+
 def _run_tasks(sweep: Sweep, points: list[Point], todo: list[tuple[Point, dict]],
                rows: dict[int, dict], out_dir: Path, scheduler: str | None, n_workers: int,
                say: Progress) -> None:
@@ -550,10 +576,8 @@ def _run_tasks(sweep: Sweep, points: list[Point], todo: list[tuple[Point, dict]]
             p = futures[future]
             try:
                 row = future.result()
-            except Exception as err:  # the worker died or the task could not run
-                row = {"status": "failed",
-                       "message": f"the Dask task failed: {type(err).__name__}: "
-                                  f"{one_line(err)}"}
+            except Exception as err:  # the worker died (again) or the task could not run
+                row = {"status": "failed", "message": task_failure(err)}
             rows[p.index] = row
             write_table(sweep_table(sweep, points, rows), out_dir)
             now = time.monotonic()
@@ -577,5 +601,5 @@ def _run_tasks(sweep: Sweep, points: list[Point], todo: list[tuple[Point, dict]]
 
 __all__ = ["LIFE_COLUMNS", "RESULT_COLUMNS", "Point", "Sweep", "finished_row", "load_sweep",
            "local_cluster_size", "point_case", "point_case_data", "point_folder",
-           "point_results", "run_point", "run_sweep", "sweep_points", "sweep_table",
-           "time_left_s", "write_table"]
+           "point_results", "run_point", "run_sweep", "started_before", "sweep_points",
+           "sweep_table", "task_failure", "time_left_s", "write_table"]

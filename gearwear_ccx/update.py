@@ -25,10 +25,14 @@ from .bdm import bdm_ccx, bdm_scipy, check_mesh_valid, min_scaled_jacobian, move
 from .errors import MeshError
 from .flank_wear import BodyWear, WearRate
 from .increment import MAX_INCREMENT_CUTS, IncrementPlan
-from .mesh import mesh_pair
+from .mesh import PairMesh, mesh_pair
 from .scene import PairState, Scene
 from .solver import CcxInfo
 from .wear import outward_normals, smooth
+
+# A re-mesh keeps a body's worn contact nodes while every worn edge keeps at least this
+# fraction of its unworn length; past it the nodes are placed afresh on the worn outline.
+MIN_KEPT_EDGE_RATIO = 0.5
 
 
 @dataclass(frozen=True)
@@ -125,13 +129,37 @@ def apply_wear(scene: Scene, pair: PairState, rates: dict[str, WearRate], dn: in
     new = PairState(bodies["pinion"], bodies["gear"])
     if not reasons:
         return WornState(new, float(quality), bdm_runs=runs)
-    pm = mesh_pair(scene.case, 0.0, scene.geo,
-                   worn={role: bodies[role].worn_nodes() for role in rates})
+    pm, through_outline = _remesh(scene, {role: bodies[role] for role in rates})
+    reasons += [f"the worn contact nodes of the {role} are squeezed together (at a corner "
+                "worn deep), so its new mesh follows the worn outline with new contact "
+                "nodes and the wear interpolated there" for role in through_outline]
     remeshed = new.remeshed(scene, pm)
     after = min(check_mesh_valid(getattr(remeshed, role).mesh, what) for role in rates)
     return WornState(remeshed, after, Remesh("; ".join(reasons), pair.pinion.base.n_elements,
                                              remeshed.pinion.base.n_elements, float(quality),
                                              after), runs)
+
+
+def _remesh(scene: Scene, bodies: dict[str, BodyWear]) -> tuple[PairMesh, list[str]]:
+    """The pair meshed again from the worn bodies: through each body's own worn nodes, so
+    the wear passes over node for node; a body whose worn nodes fold over (the outline
+    through them crosses itself) is meshed through its worn outline instead (the wear then
+    interpolated at new nodes), as is one whose worn edges have shrunk below
+    MIN_KEPT_EDGE_RATIO of their length (a convex corner worn deep: keeping the nodes there
+    would keep squeezing them). Returns the mesh and the bodies that took the outline."""
+    through_outline = [role for role, b in bodies.items()
+                       if b.shortest_edge_ratio() < MIN_KEPT_EDGE_RATIO]
+    while True:
+        worn = {role: (b.worn_outline() if role in through_outline else b.worn_nodes())
+                for role, b in bodies.items()}
+        try:
+            return mesh_pair(scene.case, 0.0, scene.geo, worn=worn), through_outline
+        except MeshError as err:
+            folded = [r for r in bodies if r not in through_outline
+                      and f"outline of the {r} crosses itself" in str(err)]
+            if not folded:
+                raise
+            through_outline.append(folded[0])
 
 
 @dataclass(frozen=True)

@@ -1,6 +1,7 @@
 """Design studies (gearwear sweep): the sweep file, the points' cases and folders, the flank
 mean of a wear profile, and real sweeps on a LocalCluster of 2 workers (coarse seed case)."""
 
+import contextlib
 import importlib.util
 import json
 import math
@@ -364,6 +365,77 @@ def test_killed_sweep_resumes_to_the_same_table(k_sweep, tmp_path):
             partial.set_index("folder").loc[f, "runtime_s"])
 
 
+def _lock_holders(root: Path) -> dict[Path, int]:
+    """The run folders under ``root`` whose run.lock is held, with the pid that holds it
+    (the kernel's flock table, /proc/locks)."""
+    held = {}
+    with open("/proc/locks") as table:
+        for line in table:
+            parts = line.split()
+            if len(parts) > 5 and parts[1] == "FLOCK":
+                held[int(parts[5].split(":")[2])] = int(parts[4])
+    out = {}
+    for lock in root.rglob("run.lock"):
+        with contextlib.suppress(FileNotFoundError):
+            inode = os.stat(lock).st_ino
+            if inode in held:
+                out[lock.parent] = held[inode]
+    return out
+
+
+def _kill_tree(pid: int) -> None:
+    """SIGKILL a process and everything it started (a Dask worker and its ccx), as a
+    machine that loses a worker would."""
+    children = subprocess.run(["ps", "-o", "pid=", "--ppid", str(pid)], capture_output=True,
+                              text=True).stdout.split()
+    for child in children:
+        _kill_tree(int(child))
+    with contextlib.suppress(ProcessLookupError):
+        os.kill(pid, signal.SIGKILL)
+
+
+@pytest.mark.ccx
+def test_a_worker_killed_mid_point_is_retried_and_the_sweep_finishes(k_sweep, tmp_path):
+    """The 4-point sweep with one Dask worker process killed (with its ccx) while it runs
+    a point: Dask runs that point again on a worker (ALLOWED_FAILURES = 1), it resumes
+    from what the first attempt saved, and the table is the undisturbed sweep's, value
+    for value; the row says it took a second attempt."""
+    _, ref_out, ref = k_sweep
+    assert ref.returncode == 0, ref.stderr
+    path = _sweep_file(tmp_path, K_SWEEP)
+    out = tmp_path / "out"
+    proc = subprocess.Popen([sys.executable, "-m", "gearwear_ccx.cli", "sweep", str(path),
+                             "--out", str(out), "--workers", "2"], stdout=subprocess.PIPE,
+                            stderr=subprocess.PIPE, text=True, start_new_session=True,
+                            cwd=tmp_path)
+    try:
+        deadline = time.monotonic() + 600
+        victim = None
+        while victim is None and time.monotonic() < deadline and proc.poll() is None:
+            holders = {f: pid for f, pid in _lock_holders(out).items() if pid != proc.pid}
+            if holders:
+                victim = sorted(holders.items())[0]
+            else:
+                time.sleep(0.05)
+        assert victim is not None, "no point was seen running"
+        time.sleep(0.5)  # inside the point's pass
+        _kill_tree(victim[1])
+        stdout, stderr = proc.communicate(timeout=900)
+    finally:
+        if proc.poll() is None:
+            os.killpg(proc.pid, signal.SIGKILL)
+    assert proc.returncode == 0, stderr
+    assert "4 of 4 points done, 0 failed" in stdout
+    a = pd.read_csv(ref_out / "sweep.csv")
+    b = pd.read_csv(out / "sweep.csv")
+    assert a[["status", "folder", "dN"]].equals(b[["status", "folder", "dN"]])
+    pd.testing.assert_frame_equal(_numeric(a.drop(columns="message")),
+                                  _numeric(b.drop(columns="message")), check_exact=True)
+    killed_point = victim[0].relative_to(out).parts[0]
+    message = b.set_index("folder").loc[killed_point, "message"]
+    assert "second attempt" in message, message
+
+
 # --------------------------------------------------------------------------------------
 # gearwear run --scheduler: the positions of a pass as tasks on a Dask cluster
 # --------------------------------------------------------------------------------------
@@ -371,7 +443,8 @@ def test_killed_sweep_resumes_to_the_same_table(k_sweep, tmp_path):
 @pytest.mark.ccx
 def test_run_on_a_scheduler_gives_the_wear_of_local_jobs(tmp_path):
     """The coarse seed case, Model 1, once with --jobs 2 here and once with its positions
-    as tasks of a LocalCluster of 2 worker processes reached by its address: wear.csv
+    as tasks of a LocalCluster of 2 worker processes reached by its address, one of them
+    killed in the middle of the pass (Dask runs its positions again on a worker): wear.csv
     the same to print precision, node for node."""
     from dask.distributed import LocalCluster
 
@@ -380,10 +453,29 @@ def test_run_on_a_scheduler_gives_the_wear_of_local_jobs(tmp_path):
     local = _gearwear("run", "coarse.toml", "--out", "local", "--dN", "N", "--quiet",
                       cwd=tmp_path)
     assert local.returncode == 0, local.stderr
-    with LocalCluster(n_workers=2, threads_per_worker=1, processes=True,
-                      dashboard_address=":0") as cluster:
-        remote = _gearwear("run", "coarse.toml", "--out", "cluster", "--dN", "N",
-                           "--scheduler", cluster.scheduler_address, cwd=tmp_path)
+    from dask.distributed import Client
+
+    with (LocalCluster(n_workers=2, threads_per_worker=1, processes=True,
+                       dashboard_address=":0") as cluster, Client(cluster) as client):
+        proc = subprocess.Popen(
+            [sys.executable, "-m", "gearwear_ccx.cli", "run", "coarse.toml", "--out",
+             "cluster", "--dN", "N", "--scheduler", cluster.scheduler_address],
+            stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, cwd=tmp_path,
+            start_new_session=True)
+        try:  # one worker killed (with its ccx) once the pass's positions are under way
+            deadline = time.monotonic() + 600
+            while (not any((tmp_path / "cluster").rglob("pos_*"))
+                   and time.monotonic() < deadline and proc.poll() is None):
+                time.sleep(0.05)
+            time.sleep(2.0)  # a few positions in (each folder goes when it is solved)
+            assert proc.poll() is None, "the run ended before a worker could be killed"
+            pids = client.run(os.getpid)  # worker address -> its process
+            _kill_tree(pids[sorted(pids)[0]])
+            stdout, stderr = proc.communicate(timeout=900)
+        finally:
+            if proc.poll() is None:
+                os.killpg(proc.pid, signal.SIGKILL)
+    remote = subprocess.CompletedProcess(proc.args, proc.returncode, stdout, stderr)
     assert remote.returncode == 0, remote.stderr
     assert "positions as Dask tasks on the cluster at tcp://" in remote.stdout
     assert "(2 workers)" in remote.stdout

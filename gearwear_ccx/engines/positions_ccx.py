@@ -19,6 +19,7 @@ from pathlib import Path
 import numpy as np
 
 from ..deck import PositionDeck, driven_nodes, render_gear_meshes, render_position_deck, slab_for
+from ..errors import GearwearError, SolverError, one_line
 from ..positions import (
     Position,
     cycle_offset,
@@ -200,7 +201,7 @@ def solve_pass(scene: Scene, model: ContactModel, positions: list[Position], wor
                                        task_report, flank))
         try:
             for fut in as_completed(futures):
-                r = fut.result()
+                r = _task_result(fut, label, remote)
                 solved[r.position.index] = r
                 report.position_done(_position_line(label, r, len(positions)))
         except BaseException:
@@ -208,6 +209,24 @@ def solve_pass(scene: Scene, model: ContactModel, positions: list[Position], wor
                 fut.cancel()
             raise
     return [solved[p.index] for p in positions]
+
+
+def _task_result(future, label: str, remote: bool) -> PositionResult:
+    """A position's result; on a cluster, a task that did not come back (its worker died
+    on every try Dask allows, or the cluster went away) is one line saying so."""
+    try:
+        return future.result()
+    except GearwearError:
+        raise
+    except Exception as err:
+        if not remote:
+            raise
+        what = ("its Dask worker died, and again on the retry" if type(err).__name__ ==
+                "KilledWorker" else f"the Dask task failed ({type(err).__name__}: "
+                f"{one_line(err)})")
+        raise SolverError(f"{label}: a position solved on the cluster did not come back: "
+                          f"{what}; the cycles before this one are saved: run the same "
+                          "command with --resume") from None
 
 
 @dataclass(frozen=True)
