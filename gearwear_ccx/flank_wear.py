@@ -87,6 +87,84 @@ def match_chains(mesh: GearMesh, origin: FlankOrigin) -> list[SurfaceChain]:
     return [chains[k] for k in order]
 
 
+# A worn chain edge may keep no less than this fraction of its unworn length along itself
+# (see unfolded): below it the nodes around it are spread along the worn surface.
+MIN_EDGE_RATIO = 0.3
+
+
+def _squeezed(unworn: np.ndarray, worn: np.ndarray, min_ratio: float) -> np.ndarray:
+    """Edges that turned back or kept less than ``min_ratio`` of their length."""
+    u, w = np.diff(unworn, axis=0), np.diff(worn, axis=0)
+    return ((np.einsum("ij,ij->i", u, w) <= 0.0)
+            | (np.hypot(*w.T) < min_ratio * np.hypot(*u.T)))
+
+
+def _without_loops(path: np.ndarray) -> np.ndarray:
+    """A polyline with each loop cut out: where two of its segments that do not share a
+    node cross, the part between them is replaced by the crossing point."""
+    path = np.asarray(path, dtype=float)
+    while True:
+        a, b = path[:-1], path[1:]
+        d = b - a
+        m = len(d)
+        hit = None
+        for i in range(m - 2):
+            j = np.arange(i + 2, m)
+            denom = d[i, 0] * d[j, 1] - d[i, 1] * d[j, 0]
+            rel = a[j] - a[i]
+            with np.errstate(divide="ignore", invalid="ignore"):
+                t = (rel[:, 0] * d[j, 1] - rel[:, 1] * d[j, 0]) / denom
+                u = (rel[:, 0] * d[i, 1] - rel[:, 1] * d[i, 0]) / denom
+            ok = np.flatnonzero((np.abs(denom) > 0) & (t >= 0) & (t <= 1) & (u >= 0) & (u <= 1))
+            if ok.size:
+                k = int(ok[-1])  # the widest loop from this segment
+                hit = (i, int(j[k]), a[i] + t[k] * d[i])
+                break
+        if hit is None:
+            return path
+        i, j, point = hit
+        path = np.vstack([path[:i + 1], point, path[j + 1:]])
+
+
+def _spread(path: np.ndarray, count: int) -> np.ndarray:
+    """``count`` points evenly by arc length along a polyline, its ends included."""
+    s = np.concatenate([[0.0], np.cumsum(np.hypot(*np.diff(path, axis=0).T))])
+    at = np.linspace(0.0, s[-1], count)
+    return np.column_stack([np.interp(at, s, path[:, 0]), np.interp(at, s, path[:, 1])])
+
+
+def unfolded(unworn: np.ndarray, wear: np.ndarray, min_ratio: float = MIN_EDGE_RATIO
+             ) -> tuple[np.ndarray, int]:
+    """A chain's wear vectors with the folds taken out, and how many nodes moved.
+
+    Wear moves each node inward along its normal; at a convex corner (the tip) the
+    normals converge, so deep wear there brings the nodes together and then past each
+    other: the worn flank folds, and the loop it makes is material that is gone. Where
+    a worn edge turned back or keeps less than ``min_ratio`` of its length, the loop of
+    the worn chain there is cut out (at the crossing, the worn corner) and the nodes of
+    that stretch are spread evenly along what is left, the stretch widened one node at a
+    time until every edge keeps ``min_ratio`` of its length and points forward; their
+    wear vectors point there. A chain without such an edge comes back as it is."""
+    worn = unworn + wear
+    n = len(worn)
+    moved = np.zeros(n, dtype=bool)
+    for _ in range(n):
+        bad = np.flatnonzero(_squeezed(unworn, worn, min_ratio))
+        if bad.size == 0:
+            break
+        first, last = int(bad[0]), int(bad[0]) + 1
+        while first > 0 or last < n - 1:
+            first, last = max(0, first - 1), min(n - 1, last + 1)
+            trial = _spread(_without_loops(worn[first:last + 1]), last - first + 1)
+            if not np.any(_squeezed(unworn[first:last + 1], trial, min_ratio)):
+                break
+        worn[first + 1:last] = trial[1:-1]
+        moved[first + 1:last] = True
+    fixed = wear.copy()
+    fixed[moved] = worn[moved] - unworn[moved]
+    return fixed, int(moved.sum())
+
+
 @dataclass(frozen=True)
 class BodyWear:
     """The wear state of one body ("pinion" or "gear") on its current base mesh."""
@@ -163,18 +241,12 @@ class BodyWear:
                                                        for i in range(len(self.s0))]),
                          np.concatenate(corner))
 
-    def shortest_edge_ratio(self) -> float:
-        """The least ratio, over the chains' edges, of the worn edge's length along the
-        unworn edge to the unworn length. Wear moves nodes inward along their normals,
-        which converge at a convex corner (the tip): edges there shrink and, worn deep
-        enough, turn back (below 0). A re-mesh that keeps the nodes keeps that squeeze."""
-        ratios = []
-        for i, s in enumerate(self.s0):
-            unworn = np.diff(self.origin.place(i, s), axis=0)
-            worn = np.diff(self.worn_xy(i), axis=0)
-            ratios.append(np.einsum("ij,ij->i", unworn, worn)
-                          / np.einsum("ij,ij->i", unworn, unworn))
-        return float(np.min(np.concatenate(ratios)))
+    def squeezed(self) -> bool:
+        """Whether an edge of the worn chains (with the applied wear) turned back or kept
+        less than MIN_EDGE_RATIO of its length: a re-mesh that kept these nodes would
+        keep that squeeze (the raw wear is unfolded, its smoothed copy nearly always)."""
+        return any(np.any(_squeezed(self.origin.place(i, s), self.worn_xy(i), MIN_EDGE_RATIO))
+                   for i, s in enumerate(self.s0))
 
     def _kept_nodes(self, chain: int, new_xy: np.ndarray) -> bool:
         """Whether a new chain is this chain's worn nodes, node for node (a re-mesh from

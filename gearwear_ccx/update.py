@@ -23,16 +23,12 @@ import numpy as np
 
 from .bdm import bdm_ccx, bdm_scipy, check_mesh_valid, min_scaled_jacobian, move_mesh
 from .errors import MeshError
-from .flank_wear import BodyWear, WearRate
+from .flank_wear import BodyWear, WearRate, unfolded
 from .increment import MAX_INCREMENT_CUTS, IncrementPlan
 from .mesh import PairMesh, mesh_pair
 from .scene import PairState, Scene
 from .solver import CcxInfo
 from .wear import outward_normals, smooth
-
-# A re-mesh keeps a body's worn contact nodes while every worn edge keeps at least this
-# fraction of its unworn length; past it the nodes are placed afresh on the worn outline.
-MIN_KEPT_EDGE_RATIO = 0.5
 
 
 @dataclass(frozen=True)
@@ -59,12 +55,14 @@ class WornState:
 
 def _accumulate(body: BodyWear, rate: WearRate, dn: int, passes: int, kind: str
                 ) -> tuple[list[np.ndarray], list[np.ndarray]]:
-    """Raw wear after dn more cycles (along the current outward normals) and its
-    smoothed copy, per chain."""
+    """Raw wear after dn more cycles (along the current outward normals, folds at a
+    worn corner taken out: :func:`unfolded`) and its smoothed copy, per chain."""
     raw, smoothed = [], []
     for i, chain in enumerate(body.chains):
         normals = outward_normals(body.mesh, chain, body.current_xy(i))
-        raw.append(body.raw[i] - (rate.at(body.s0[i]) * dn)[:, None] * normals)
+        wear, _ = unfolded(body.origin.place(i, body.s0[i]),
+                           body.raw[i] - (rate.at(body.s0[i]) * dn)[:, None] * normals)
+        raw.append(wear)
         smoothed.append(smooth(raw[-1], chain, passes, kind))
     return raw, smoothed
 
@@ -144,11 +142,9 @@ def _remesh(scene: Scene, bodies: dict[str, BodyWear]) -> tuple[PairMesh, list[s
     """The pair meshed again from the worn bodies: through each body's own worn nodes, so
     the wear passes over node for node; a body whose worn nodes fold over (the outline
     through them crosses itself) is meshed through its worn outline instead (the wear then
-    interpolated at new nodes), as is one whose worn edges have shrunk below
-    MIN_KEPT_EDGE_RATIO of their length (a convex corner worn deep: keeping the nodes there
-    would keep squeezing them). Returns the mesh and the bodies that took the outline."""
-    through_outline = [role for role, b in bodies.items()
-                       if b.shortest_edge_ratio() < MIN_KEPT_EDGE_RATIO]
+    interpolated at new nodes), as is one whose worn edges are squeezed (see
+    BodyWear.squeezed). Returns the mesh and the bodies that took the outline."""
+    through_outline = [role for role, b in bodies.items() if b.squeezed()]
     while True:
         worn = {role: (b.worn_outline() if role in through_outline else b.worn_nodes())
                 for role, b in bodies.items()}

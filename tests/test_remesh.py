@@ -355,3 +355,38 @@ def test_worn_nodes_remesh_keeps_every_contact_node(seed, order):
         assert np.array_equal(carried.applied[i], applied[i])
         assert np.array_equal(carried.s0[i], body.s0[i])
     assert min_scaled_jacobian(new.pinion) >= 0.9 * min_scaled_jacobian(old.pinion)
+
+
+def test_a_deep_worn_convex_corner_is_unfolded_onto_the_worn_corner():
+    """A square corner (flank x = 0 up to y = 1, then the tip land to x = -0.5; material
+    at x < 0, y < 1), nodes 0.05 mm apart, worn 0.2 mm along the nodal normals (the
+    corner's is the bisector): the corner node moves 0.14 mm back down the flank, past
+    two flank nodes, and the chain folds. unfolded cuts the loop out and spreads the
+    nodes around it: every node lies on the exact worn outline (the square corner offset
+    by 0.2 mm, to 1e-9 mm), no edge turned back or shorter than 0.3 of its length, only
+    nodes about the corner moved (measured: 12, nodes 14-25). A chain without a fold comes
+    back unchanged."""
+    from gearwear_ccx.flank_wear import MIN_EDGE_RATIO, unfolded
+
+    flank = np.column_stack([np.zeros(21), np.linspace(0.0, 1.0, 21)])
+    tip = np.column_stack([-np.linspace(0.05, 0.5, 10), np.ones(10)])
+    unworn = np.vstack([flank, tip])
+    inward = np.vstack([np.tile([-1.0, 0.0], (20, 1)), [[-math.sqrt(0.5), -math.sqrt(0.5)]],
+                        np.tile([0.0, -1.0], (10, 1))])
+    wear = 0.2 * inward
+    u = np.diff(unworn, axis=0)
+    assert np.min(np.einsum("ij,ij->i", u, np.diff(unworn + wear, axis=0))) < 0.0  # folded
+    fixed, moved = unfolded(unworn, wear)
+    worn = unworn + fixed
+    w = np.diff(worn, axis=0)
+    assert np.all(np.einsum("ij,ij->i", u, w) > 0.0)
+    assert np.all(np.hypot(*w.T) >= MIN_EDGE_RATIO * np.hypot(*u.T) - 1e-12)
+    exact = np.array([[-0.2, 0.0], [-0.2, 0.8], [-0.7, 0.8]])
+    _, off = project_on_polyline(worn, exact, np.arange(3.0))
+    assert np.max(off) < 1e-9
+    changed = np.flatnonzero(np.any(fixed != wear, axis=1))
+    assert moved == changed.size and 0 < moved <= 14
+    assert changed.min() >= 12 and changed.max() <= 27  # about the corner (node 20)
+    smooth_chain = 0.01 * inward
+    same, none = unfolded(unworn, smooth_chain)
+    assert none == 0 and np.array_equal(same, smooth_chain)
