@@ -26,7 +26,7 @@ from .case import Case
 from .errors import InputError
 from .geometry import PairGeometry, pair_geometry
 from .increment import AdaptiveIncrement
-from .plots import plot_life
+from .plots import plot_life, plot_transmission
 from .progress import Outlook, Reporter
 from .records import CycleRecord
 from .run_folder import atomic_write
@@ -369,6 +369,7 @@ def run_life(plan: LifePlan, out_dir: Path, ccx: CcxInfo,
                          summary.runtime_s)
     write_life_json(out_dir / "life.json", result)
     plot_life(out_dir, plan.geo, plan.case, result, history, skip=summary.damaged_files)
+    plot_transmission(out_dir, plan.geo, f"{plan.case.name}: transmission error over life")
     return result
 
 

@@ -91,8 +91,10 @@ def write_cycle(folder: RunFolder, state: RunState, profiles: dict[str, pd.DataF
 
 def cycle_record(scene: Scene, cycle: int, done: int, counts: PassCounts,
                  accepted: Accepted, profiles: dict[str, pd.DataFrame],
-                 rate_change: float, t_start: float) -> CycleRecord:
-    """The history row of a finished geometry update (``counts``: of its pass)."""
+                 rate_change: float, t_start: float,
+                 meshing: dict[str, float] | None = None) -> CycleRecord:
+    """The history row of a finished geometry update (``counts``: of its pass;
+    ``meshing``: its PassTransmission.summary(), when the engine gives one)."""
     worn = accepted.worn
     body = worn.pair.pinion
     profile = profiles["pinion"]
@@ -124,6 +126,7 @@ def cycle_record(scene: Scene, cycle: int, done: int, counts: PassCounts,
         quality_before=remesh.quality_before if remesh else float("nan"),
         quality_after=remesh.quality_after if remesh else float("nan"),
         **(_gear_columns(worn.pair.gear, gear) if gear is not None else {}),
+        **(meshing or {}),
     )
 
 

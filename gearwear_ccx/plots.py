@@ -156,6 +156,9 @@ def plot_run(case, out_dir: str | Path, model_dirs: list[Path]) -> list[Path]:
         if d.name in profiles:
             written.append(plot_worn_tooth(profiles[d.name], geo, case.mesh,
                                            d / "worn_tooth.png", f"{case.name}, {d.name}"))
+        te = plot_transmission(d, geo, f"{case.name}, {d.name}: transmission error")
+        if te is not None:
+            written.append(te)
     return written
 
 
@@ -318,6 +321,43 @@ def plot_life(out_dir: Path, geo: PairGeometry, case, result, history,
     ax2.set_title("worn flank at stages of life (true scale)", fontsize=10)
     ax2.legend(fontsize=7, loc="best")
     return _save(fig, out_dir / "life.png")
+
+
+def plot_transmission(run_dir: Path, geo: PairGeometry, title: str) -> Path | None:
+    """te.png of a run folder with cycles/te_NNN.csv: the loaded transmission error along
+    the line of action over g (the unworn pass, the last and up to three between) and the
+    load share of each pinion tooth in the first and the last pass; A to E marked."""
+    import pandas as pd
+
+    run_dir = Path(run_dir)
+    files = sorted((run_dir / "cycles").glob("te_*.csv"))
+    if not files:
+        return None
+    picks = sorted({0, len(files) - 1, *np.linspace(0, len(files) - 1, 5).round().astype(int)})
+    fig, (ax, ax2) = plt.subplots(2, 1, figsize=(8, 7.5), sharex=True)
+    colors = plt.cm.viridis(np.linspace(0.0, 0.9, len(picks)))
+    for color, k in zip(colors, picks, strict=True):
+        te = pd.read_csv(files[k])
+        label = "unworn" if k == 0 else f"pass {k + 1}"
+        ax.plot(te["g_mm"], te["te_um"], "-", color=color, lw=1.2, label=label)
+        if k in (0, len(files) - 1):
+            shares = [c for c in te.columns if c.startswith("share_")]
+            for j, col in enumerate(shares):
+                ax2.plot(te["g_mm"], te[col], "-" if k == 0 else "--", color=f"C{j}",
+                         lw=1.1, label=f"tooth {col[len('share_'):]}, {label}")
+    for a in (ax, ax2):
+        for name, g in geo.line_of_action.as_dict().items():
+            a.axvline(g, color="0.6", lw=0.6)
+            if a is ax:
+                a.text(g, 1.0, name, transform=a.get_xaxis_transform(), ha="center",
+                       va="bottom", fontsize=8)
+    ax.set_ylabel("loaded transmission error / um (along the line of action)")
+    ax.set_title(title, fontsize=10)
+    ax.legend(fontsize=7)
+    ax2.set_xlabel("g of the reference tooth / mm")
+    ax2.set_ylabel("load share")
+    ax2.legend(fontsize=7, ncol=2)
+    return _save(fig, run_dir / "te.png")
 
 
 def _life_stages(out_dir: Path, n_updates: int, skip: Sequence[str] = (),

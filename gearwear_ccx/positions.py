@@ -56,8 +56,27 @@ def torque_per_width(case: Case, geo: PairGeometry, g_mm: float) -> float:
             * friction_load_factor(geo, g_mm, case.wear.friction_coefficient))
 
 
+# With neighbouring tooth pairs meshed, a pass runs this fraction of the base pitch past A
+# and E (at most half the overlap (contact ratio - 1) p_b, so that the pair next to the
+# reference one still carries the load there): the deflection brings contact outside the
+# theoretical path, which the reference tooth then meets.
+LOAD_SHARING_MARGIN = 0.25
+
+
+def pass_range_mm(case: Case, geo: PairGeometry) -> tuple[float, float]:
+    """The g a pass starts and ends at: A to E for one tooth pair; beyond them by
+    LOAD_SHARING_MARGIN base pitches when both sectors have neighbouring teeth."""
+    loa = geo.line_of_action
+    if min(case.mesh.pinion_teeth, case.mesh.gear_teeth) < 2:
+        return loa.g_A_mm, loa.g_E_mm
+    margin = (min(LOAD_SHARING_MARGIN, 0.5 * max(geo.contact_ratio - 1.0, 0.0))
+              * geo.pinion.base_pitch_mm)
+    return max(loa.g_A_mm - margin, 1e-3), loa.g_E_mm + margin
+
+
 def pass_positions(case: Case, geo: PairGeometry, offset: float = 0.0) -> list[Position]:
-    """Roll positions from A to E, the band moving ``band_step_fraction`` half-widths each.
+    """Roll positions from A to E (see :func:`pass_range_mm`), the band moving
+    ``band_step_fraction`` half-widths each.
 
     The band travels along the pinion flank by g per radian of roll; the step uses the
     larger of the Hertz half-width and the contact element size, so a band narrower than
@@ -66,7 +85,7 @@ def pass_positions(case: Case, geo: PairGeometry, offset: float = 0.0) -> list[P
     offsets, so the small imprint of the position grid on the wear does not add up
     coherently from cycle to cycle.
     """
-    loa = geo.line_of_action
+    g_start, g_end = pass_range_mm(case, geo)
     frac = case.wear.band_step_fraction
     h = case.mesh.contact_size_mm
 
@@ -74,12 +93,12 @@ def pass_positions(case: Case, geo: PairGeometry, offset: float = 0.0) -> list[P
         step_flank = frac * max(hertz_half_width_mm(case, geo, g), h)
         return geo.pinion.base_radius_mm * step_flank / g
 
-    gs = [loa.g_A_mm]
-    g = loa.g_A_mm + offset * step(loa.g_A_mm)
+    gs = [g_start]
+    g = g_start + offset * step(g_start)
     if offset > 0.0:
         gs.append(g)
-    while g < loa.g_E_mm:
-        g = min(g + step(g), loa.g_E_mm)
+    while g < g_end:
+        g = min(g + step(g), g_end)
         gs.append(g)
     return [Position(i, float(g), geo.pinion_roll_for_g(float(g))) for i, g in enumerate(gs)]
 

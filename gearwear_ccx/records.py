@@ -47,6 +47,14 @@ class CycleRecord:
     gear_max_wear_mm: float = float("nan")
     gear_mean_wear_mm: float = float("nan")
     gear_error_vs_vdi: float = float("nan")
+    # the meshing of the pass (cycles/te_NNN.csv): loaded transmission error peak to peak
+    # along the line of action, the largest share one pair carried, how far contact reached
+    # before A and after E (mm of g), and the mean mesh stiffness over the pass
+    te_peak_to_peak_um: float = float("nan")
+    max_load_share: float = float("nan")
+    contact_before_A_mm: float = float("nan")
+    contact_after_E_mm: float = float("nan")
+    mean_mesh_stiffness_N_per_mm_um: float = float("nan")
 
 
 @dataclass

@@ -68,18 +68,22 @@ class FlankPressure:
                    np.vstack(faces), stiffness.wall_s)
 
     def pressure(self, in_contact: set[int], node_ids: np.ndarray, displacement: np.ndarray,
-                 angle_rad: float) -> dict[int, float]:
-        """Pressure (MPa) at the flank nodes ccx has ``in_contact`` and their face
-        neighbours, from the pinion's solved ``displacement`` (body frame) of
-        ``node_ids`` and its rotation unknown ``angle_rad``."""
+                 angle_rad: float
+                 ) -> tuple[dict[int, float], dict[int, tuple[float, float]]]:
+        """Pressure (MPa) and contact force (N/mm, body frame) at the flank nodes ccx has
+        ``in_contact`` and their face neighbours, from the pinion's solved
+        ``displacement`` (body frame) of ``node_ids`` and its rotation ``angle_rad``."""
         force = self.forces.forces(node_ids, displacement, angle_rad)
         p = nodal_pressure(force, self.normals, self.weights)
         touching = np.isin(self.node_ids, np.fromiter(in_contact, dtype=np.int64))
         near = touching.copy()
         for k in range(self.faces.shape[1]):  # a face with a node in contact: all its nodes
             near[self.faces[:, k]] |= np.any(touching[self.faces], axis=1)
-        return {int(n): float(v) for n, v in zip(self.node_ids[near], p[near], strict=True)
-                if v > 0.0}
+        loaded = near & (p > 0.0)
+        return ({int(n): float(v) for n, v in zip(self.node_ids[loaded], p[loaded],
+                                                  strict=True)},
+                {int(n): (float(f[0]), float(f[1]))
+                 for n, f in zip(self.node_ids[loaded], force[loaded], strict=True)})
 
 
 __all__ = ["FlankPressure"]

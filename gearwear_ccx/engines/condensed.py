@@ -47,6 +47,7 @@ from ..wear import SurfaceChain, outward_normals
 from .fields import Flanks, PositionResult, angle_hint, closing_angle, position_counts, wear_rates
 from .flank_contact import ContactProblem, Flank, Placement, solve_contact
 from .seam import PassOutcome, PassSettings
+from .transmission import pass_transmission
 
 # the rigid start overlaps the flanks by this share of the expected elastic angle
 # (a start short of contact is turned on until it touches; ccx decks need 1.2)
@@ -205,7 +206,8 @@ class CondensedEngine:
         field_, rates = wear_rates(scene, pair, results)
         counts = position_counts(scene, results, bodies.exports, bodies.export_s,
                                  bodies.slowest_export_s)
-        return PassOutcome(field_, rates, angle_hint(results), counts)
+        return PassOutcome(field_, rates, angle_hint(results), counts,
+                           pass_transmission(scene, model, results))
 
 
 def placement(scene: Scene, roll_rad: float) -> Placement:
@@ -314,8 +316,10 @@ def _position_result(pos: Position, sol, closing: float, bodies: CondensedBodies
         v = rotate_about(sol.master_displacement, -gear_turn_rad, (0.0, 0.0))
         master_u = {int(n): (float(x), float(y)) for n, (x, y) in zip(master.node_ids, v,
                                                                        strict=True)}
+    force = {int(n): (float(fx), float(fy)) for n, (fx, fy), v in zip(
+        slave.node_ids, sol.slave_force, p, strict=True) if v > 0.0}
     return PositionResult(pos, sol.angle_rad, closing, pressure, slave_u, master_u,
-                          sol.iterations, wall_s, 0)
+                          sol.iterations, wall_s, 0, force)
 
 
 __all__ = ["START_MARGIN", "CondensedBodies", "CondensedEngine", "placement",

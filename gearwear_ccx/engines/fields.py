@@ -13,7 +13,7 @@ from __future__ import annotations
 
 import math
 from collections.abc import Sequence
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from typing import Protocol
 
 import numpy as np
@@ -58,6 +58,9 @@ class PositionResult:
     iterations: int
     wall_s: float
     attempts: int  # ccx runs this position took (more than 1: diverged and retried)
+    # the contact force on each pinion flank node in contact (N per mm of face width,
+    # pinion body frame): what the load shares are taken from
+    contact_force: dict[int, tuple[float, float]] = field(default_factory=dict)
 
     @property
     def roll_rad(self) -> float:

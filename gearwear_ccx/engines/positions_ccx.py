@@ -42,6 +42,7 @@ from .fields import (
     wear_rates,
 )
 from .seam import PassOutcome, PassSettings
+from .transmission import pass_transmission
 
 # The contact step closes the gap with a prescribed angle; too small an angle leaves it
 # open and the load step singular, too large only costs iterations. On divergence the
@@ -147,11 +148,11 @@ def solve_position(scene: Scene, model: ContactModel, pos: Position, work: Path,
                   if v > 0 and int(n) in slave_ids}
     # the deck's frame turned by the roll: back into the pinion's own frame
     u_body = rotate_about(body.values[:, :2], -pos.roll_rad, (0.0, 0.0))
-    pressure = flank.pressure(in_contact, body.node_ids, u_body, angle)
+    pressure, force = flank.pressure(in_contact, body.node_ids, u_body, angle)
     if not settings.keep_work:
         shutil.rmtree(work, ignore_errors=True)
     return PositionResult(pos, angle, closing, pressure, slave_u, master_u, run.n_iterations,
-                          run.wall_s, attempts)
+                          run.wall_s, attempts, force)
 
 
 def _position_line(label: str, r: PositionResult, n_positions: int) -> str:
@@ -266,7 +267,8 @@ class PositionEngine:
         counts = position_counts(scene, results, exports + sum(r.attempts for r in results),
                                  export_s + sum(r.wall_s for r in results),
                                  max(r.wall_s for r in results))
-        return PassOutcome(field, rates, angle_hint(results), counts)
+        return PassOutcome(field, rates, angle_hint(results), counts,
+                           pass_transmission(scene, model, results))
 
 
 def _condensed_hint(scene: Scene, model: ContactModel, positions: list[Position], work: Path,

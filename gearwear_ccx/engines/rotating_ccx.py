@@ -241,7 +241,7 @@ def read_increments(frd_path: Path, dat_path: Path, model: ContactModel, span: P
         in_contact = {int(n) for n in slave.tolist() if cp.get(n, 0.0) > 0.0}
         states.append(IncrementState(
             step_time=step_time, roll_rad=roll, g_mm=span.g_at(step_time), angle_rad=angle,
-            pressure=flank.pressure(in_contact, body.node_ids, body.values[:, :2], angle),
+            pressure=flank.pressure(in_contact, body.node_ids, body.values[:, :2], angle)[0],
             slave_displacement={int(n): (float(x), float(y))
                                 for n, (x, y) in zip(slave, u, strict=True)},
             master_displacement={}))

@@ -28,6 +28,7 @@ import numpy as np
 from ..flank_wear import WearRate
 from ..scene import PairState, Scene
 from ..wear import PassField
+from .transmission import PassTransmission
 
 
 @dataclass(frozen=True)
@@ -70,6 +71,9 @@ class PassOutcome:
     rates: dict[str, WearRate]  # wear per load cycle of each wearing body, by role
     hint: tuple[np.ndarray, np.ndarray]  # (g, elastic angle): where the next pass starts
     counts: PassCounts
+    # transmission error, mesh stiffness and load shares of the positions (None: the
+    # engine does not give them, a rotating pass)
+    transmission: PassTransmission | None = None
 
 
 class ContactEngine(Protocol):
