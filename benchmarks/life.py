@@ -91,6 +91,12 @@ ITEMS = {
     "rounded-tips-0.3-module": ("life", CASES / "seed_pom_steel_rounded_tips.toml",
                                 ["--wear-limit-modules", "0.3", "--max-cycles", "24000000",
                                  *AUTO]),
+    # the seed pair with three teeth on each gear: neighbouring pairs share the load (its
+    # Model 1 and Model 2 first, as `gearwear run` makes them), cap as the seed's
+    "seed-3-teeth-default": ("run", CASES / "seed_pom_steel_3_teeth.toml", []),
+    "seed-3-teeth-0.3-module": ("life", CASES / "seed_pom_steel_3_teeth.toml",
+                                ["--wear-limit-modules", "0.3", "--max-cycles", "30000000",
+                                 *AUTO]),
 }
 # docs/ names of the life.png
 FIGURES = {"seed-life": "seed_life.png", "shifted-life": "shifted_life.png",
@@ -98,7 +104,8 @@ FIGURES = {"seed-life": "seed_life.png", "shifted-life": "shifted_life.png",
            "shifted-0.3-module": "shifted_life_0.3_module.png",
            "pom-pa66-0.3-module": "pom_pa66_life_0.3_module.png",
            "seed-frictionless-0.3-module": "seed_frictionless_life_0.3_module.png",
-           "rounded-tips-0.3-module": "rounded_tips_life_0.3_module.png"}
+           "rounded-tips-0.3-module": "rounded_tips_life_0.3_module.png",
+           "seed-3-teeth-0.3-module": "seed_3_teeth_life_0.3_module.png"}
 
 
 def _lives_at_modules(case_path: Path, run_dir: Path, modules: float) -> dict:
