@@ -90,13 +90,19 @@ def match_chains(mesh: GearMesh, origin: FlankOrigin) -> list[SurfaceChain]:
 # A worn chain edge may keep no less than this fraction of its unworn length along itself
 # (see unfolded): below it the nodes around it are spread along the worn surface.
 MIN_EDGE_RATIO = 0.3
+# nodes a squeezed stretch is widened by on each side at most; a squeeze that this many
+# cannot mend (a chain's end) is left as it is
+MAX_UNFOLD_WIDENING = 12
 
 
 def _squeezed(unworn: np.ndarray, worn: np.ndarray, min_ratio: float) -> np.ndarray:
-    """Edges that turned back or kept less than ``min_ratio`` of their length."""
+    """Edges that turned back or kept less than ``min_ratio`` of their length (an edge
+    of no unworn length, two nodes carried to the same place on the unworn flank by an
+    earlier re-mesh at a chain's end, is not a fold)."""
     u, w = np.diff(unworn, axis=0), np.diff(worn, axis=0)
-    return ((np.einsum("ij,ij->i", u, w) <= 0.0)
-            | (np.hypot(*w.T) < min_ratio * np.hypot(*u.T)))
+    length = np.hypot(*u.T)
+    return (length > 1e-9) & ((np.einsum("ij,ij->i", u, w) <= 0.0)
+                              | (np.hypot(*w.T) < min_ratio * length))
 
 
 def _without_loops(path: np.ndarray) -> np.ndarray:
@@ -148,16 +154,23 @@ def unfolded(unworn: np.ndarray, wear: np.ndarray, min_ratio: float = MIN_EDGE_R
     worn = unworn + wear
     n = len(worn)
     moved = np.zeros(n, dtype=bool)
+    left_alone = np.zeros(max(n - 1, 0), dtype=bool)  # squeezes no stretch could mend
     for _ in range(n):
-        bad = np.flatnonzero(_squeezed(unworn, worn, min_ratio))
+        bad = np.flatnonzero(_squeezed(unworn, worn, min_ratio) & ~left_alone)
         if bad.size == 0:
             break
-        first, last = int(bad[0]), int(bad[0]) + 1
-        while first > 0 or last < n - 1:
+        first, last, mended = int(bad[0]), int(bad[0]) + 1, False
+        for _ in range(MAX_UNFOLD_WIDENING):
+            if first == 0 and last == n - 1:
+                break
             first, last = max(0, first - 1), min(n - 1, last + 1)
             trial = _spread(_without_loops(worn[first:last + 1]), last - first + 1)
             if not np.any(_squeezed(unworn[first:last + 1], trial, min_ratio)):
+                mended = True
                 break
+        if not mended:
+            left_alone[bad[0]] = True
+            continue
         worn[first + 1:last] = trial[1:-1]
         moved[first + 1:last] = True
     fixed = wear.copy()

@@ -365,7 +365,7 @@ def test_a_deep_worn_convex_corner_is_unfolded_onto_the_worn_corner():
     nodes around it: every node lies on the exact worn outline (the square corner offset
     by 0.2 mm, to 1e-9 mm), no edge turned back or shorter than 0.3 of its length, only
     nodes about the corner moved (measured: 12, nodes 14-25). A chain without a fold comes
-    back unchanged."""
+    back unchanged, and so does one whose squeeze sits at its end."""
     from gearwear_ccx.flank_wear import MIN_EDGE_RATIO, unfolded
 
     flank = np.column_stack([np.zeros(21), np.linspace(0.0, 1.0, 21)])
@@ -390,3 +390,9 @@ def test_a_deep_worn_convex_corner_is_unfolded_onto_the_worn_corner():
     smooth_chain = 0.01 * inward
     same, none = unfolded(unworn, smooth_chain)
     assert none == 0 and np.array_equal(same, smooth_chain)
+    # a squeeze no stretch can mend (the chain's first edge turned back, nothing before
+    # it) is left as it is: the rest of the chain is not spread over to hide it
+    end = smooth_chain.copy()
+    end[0] = [0.0, 0.08]
+    kept, moved_end = unfolded(unworn, end)
+    assert moved_end == 0 and np.array_equal(kept, end)
