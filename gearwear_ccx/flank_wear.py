@@ -255,11 +255,18 @@ class BodyWear:
                          np.concatenate(corner))
 
     def squeezed(self) -> bool:
-        """Whether an edge of the worn chains (with the applied wear) turned back or kept
-        less than MIN_EDGE_RATIO of its length: a re-mesh that kept these nodes would
-        keep that squeeze (the raw wear is unfolded, its smoothed copy nearly always)."""
-        return any(np.any(_squeezed(self.origin.place(i, s), self.worn_xy(i), MIN_EDGE_RATIO))
-                   for i, s in enumerate(self.s0))
+        """Whether an edge of the worn chains (with the applied wear) has turned back,
+        kept less than MIN_EDGE_RATIO of its length since the base mesh was made, or
+        shrunk to nothing (two nodes in one place): a re-mesh that kept these nodes
+        would keep that squeeze (the raw wear is unfolded, its smoothed copy nearly
+        always)."""
+        for i, chain in enumerate(self.chains):
+            worn = self.worn_xy(i)
+            if (np.any(np.hypot(*np.diff(worn, axis=0).T) <= KEPT_NODE_TOLERANCE_MM)
+                    or np.any(_squeezed(chain_nodes_xy(self.base, chain), worn,
+                                        MIN_EDGE_RATIO))):
+                return True
+        return False
 
     def _kept_nodes(self, chain: int, new_xy: np.ndarray) -> bool:
         """Whether a new chain is this chain's worn nodes, node for node (a re-mesh from

@@ -128,9 +128,9 @@ def apply_wear(scene: Scene, pair: PairState, rates: dict[str, WearRate], dn: in
     if not reasons:
         return WornState(new, float(quality), bdm_runs=runs)
     pm, through_outline = _remesh(scene, {role: bodies[role] for role in rates})
-    reasons += [f"the worn contact nodes of the {role} are squeezed together (at a corner "
-                "worn deep), so its new mesh follows the worn outline with new contact "
-                "nodes and the wear interpolated there" for role in through_outline]
+    reasons += [f"the worn contact nodes of the {role} could not be kept ({why}), so its "
+                "new mesh follows the worn outline with new contact nodes and the wear "
+                "interpolated there" for role, why in through_outline.items()]
     remeshed = new.remeshed(scene, pm)
     after = min(check_mesh_valid(getattr(remeshed, role).mesh, what) for role in rates)
     return WornState(remeshed, after, Remesh("; ".join(reasons), pair.pinion.base.n_elements,
@@ -138,26 +138,26 @@ def apply_wear(scene: Scene, pair: PairState, rates: dict[str, WearRate], dn: in
                                              after), runs)
 
 
-def _remesh(scene: Scene, bodies: dict[str, BodyWear]) -> tuple[PairMesh, list[str]]:
+def _remesh(scene: Scene, bodies: dict[str, BodyWear]) -> tuple[PairMesh, dict[str, str]]:
     """The pair meshed again from the worn bodies: through each body's own worn nodes, so
-    the wear passes over node for node; a body whose worn nodes fold over (the outline
-    through them crosses itself) is meshed through its worn outline instead (the wear then
-    interpolated at new nodes), as is one whose worn edges are squeezed (see
-    BodyWear.squeezed). Returns the mesh and the bodies that took the outline."""
-    through_outline = [role for role, b in bodies.items() if b.squeezed()]
+    the wear passes over node for node. A body whose worn edges are squeezed (see
+    BodyWear.squeezed), or whose node-kept mesh fails (its outline crosses itself, gmsh or
+    the node matching fails), is meshed through its worn outline instead, the wear then
+    interpolated at new nodes. Returns the mesh and, by body, why it took the outline."""
+    through_outline = {role: "squeezed at a corner worn deep" for role, b in bodies.items()
+                       if b.squeezed()}
     while True:
         worn = {role: (b.worn_outline() if role in through_outline else b.worn_nodes())
                 for role, b in bodies.items()}
         try:
             return mesh_pair(scene.case, 0.0, scene.geo, worn=worn), through_outline
         except MeshError as err:
-            folded = [r for r in bodies if r not in through_outline
-                      and f"outline of the {r} crosses itself" in str(err)]
-            if not folded:
+            kept = [r for r in bodies if r not in through_outline]
+            if not kept:
                 raise
-            through_outline.append(folded[0])
-
-
+            named = [r for r in kept if f"the {r}" in str(err) or f"{r.upper()}" in str(err)]
+            for role in named or kept:
+                through_outline[role] = str(err).split(":")[0].split(";")[0]
 @dataclass(frozen=True)
 class Accepted:
     """The update a run keeps: its state, increment, cut-backs and what judging it

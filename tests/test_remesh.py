@@ -396,3 +396,25 @@ def test_a_deep_worn_convex_corner_is_unfolded_onto_the_worn_corner():
     end[0] = [0.0, 0.08]
     kept, moved_end = unfolded(unworn, end)
     assert moved_end == 0 and np.array_equal(kept, end)
+
+
+def test_squeezed_worn_nodes_are_remeshed_through_the_outline(seed):
+    """A worn pinion whose contact nodes are squeezed (two neighbours carried to one
+    place): the re-mesh does not keep them (gmsh would get a line of no length) but
+    meshes that body through its worn outline, says why, and the mesh is sound; the
+    unsqueezed gear keeps its nodes."""
+    from gearwear_ccx.scene import build_scene
+    from gearwear_ccx.update import _remesh
+
+    case, _ = seed
+    scene, pair, _ = build_scene(case)
+    body = pair.pinion
+    shape = involute_wear(scene.geo.pinion, (0.0, 0.0), scene.geo.pinion.form_radius_mm, 0.03)
+    applied = [shape(body.current_xy(i)) - body.current_xy(i) for i in range(len(body.chains))]
+    k = len(applied[0]) // 2  # node k carried onto node k + 1's worn place
+    applied[0][k] = body.worn_xy(0)[k + 1] + applied[0][k + 1] - body.worn_xy(0)[k]
+    squeezed = replace(body, raw=applied, applied=applied)
+    assert squeezed.squeezed() and not pair.gear.squeezed()
+    pm, through_outline = _remesh(scene, {"pinion": squeezed, "gear": pair.gear})
+    assert list(through_outline) == ["pinion"] and "squeezed" in through_outline["pinion"]
+    check_mesh_valid(pm.pinion, "test")
