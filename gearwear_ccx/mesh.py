@@ -777,14 +777,18 @@ def _mid_side_nodes_kept(gm: GearMesh, nodes: WornNodes, turn_rad: float,
         return gm
     from scipy.spatial import cKDTree
 
-    contact = gm.node_sets["CONTACT"]
+    corners = np.unique(np.concatenate([conn[:, :3 if t.startswith("tri") else 4].ravel()
+                                        for t, conn in gm.elements.items()]))
+    contact = np.setdiff1d(gm.node_sets["CONTACT"], corners)  # its mid-side nodes
     rows = np.searchsorted(gm.node_ids, contact)
     target = place(nodes.worn_xy[mids] - np.asarray(center), turn_rad, center)
     dist, near = cKDTree(gm.coordinates[rows]).query(target)
     spacing = float(np.median(np.hypot(*np.diff(target, axis=0).T)))
-    if np.any(dist > 0.5 * spacing):
-        raise MeshError(f"internal: the {gm.name} re-mesh lost a mid-side contact node "
-                        f"({float(np.max(dist)):.2e} mm from where it was)")
+    if (len(contact) != len(target) or np.any(dist > 0.5 * spacing)
+            or len(np.unique(near)) != len(near)):
+        raise MeshError(f"the {gm.name} re-mesh lost a mid-side contact node "
+                        f"({len(contact)} against {len(target)}, up to "
+                        f"{float(np.max(dist)):.2e} mm from where it was)")
     coordinates = gm.coordinates.copy()
     coordinates[rows[near]] = target
     return replace(gm, coordinates=coordinates)

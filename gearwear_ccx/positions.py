@@ -56,18 +56,19 @@ def torque_per_width(case: Case, geo: PairGeometry, g_mm: float) -> float:
             * friction_load_factor(geo, g_mm, case.wear.friction_coefficient))
 
 
-# With neighbouring tooth pairs meshed, a pass runs this fraction of the base pitch past A
-# and E (at most half the overlap (contact ratio - 1) p_b, so that the pair next to the
-# reference one still carries the load there): the deflection brings contact outside the
-# theoretical path, which the reference tooth then meets.
+# With neighbouring tooth pairs meshed on both sides, a pass runs this fraction of the
+# base pitch past A and E (at most half the overlap (contact ratio - 1) p_b, so that the
+# pair next to the reference one still carries the load there): the deflection brings
+# contact outside the theoretical path, which the reference tooth then meets.
 LOAD_SHARING_MARGIN = 0.25
 
 
 def pass_range_mm(case: Case, geo: PairGeometry) -> tuple[float, float]:
-    """The g a pass starts and ends at: A to E for one tooth pair; beyond them by
-    LOAD_SHARING_MARGIN base pitches when both sectors have neighbouring teeth."""
+    """The g a pass starts and ends at: A to E; beyond them by LOAD_SHARING_MARGIN base
+    pitches when both sectors have a neighbouring tooth on either side (3 teeth or more:
+    two teeth have one on one side only, and nothing would carry the load past A or E)."""
     loa = geo.line_of_action
-    if min(case.mesh.pinion_teeth, case.mesh.gear_teeth) < 2:
+    if min(case.mesh.pinion_teeth, case.mesh.gear_teeth) < 3:  # a pair each side needed
         return loa.g_A_mm, loa.g_E_mm
     margin = (min(LOAD_SHARING_MARGIN, 0.5 * max(geo.contact_ratio - 1.0, 0.0))
               * geo.pinion.base_pitch_mm)

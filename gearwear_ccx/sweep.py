@@ -537,8 +537,9 @@ def task_failure(err: BaseException) -> str:
     """The row message of a point whose Dask task did not return: what happened and
     what to do (its folder keeps the cycles it saved)."""
     if type(err).__name__ == "KilledWorker":
-        return ("the Dask worker running this point died, and again on the retry (out of "
-                "memory? killed?); its saved cycles are kept: finish it with --resume")
+        return ("the Dask worker running this point died on every try the cluster allows "
+                "(one retry on this machine's LocalCluster; out of memory? killed?); its "
+                "saved cycles are kept: finish it with --resume")
     return (f"the Dask task failed: {type(err).__name__}: {one_line(err)}; its saved "
             "cycles are kept: finish it with --resume")
 

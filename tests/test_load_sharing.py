@@ -132,23 +132,27 @@ def test_in_single_contact_the_wear_is_the_one_pair_runs(stiff):
 
 def test_mesh_stiffness_against_iso_6336(stiff, pom):
     """The unworn pass's mesh stiffness (F_n per width over the elastic approach): its
-    mean over the path A-E against ISO 6336-1's c_gamma_alpha and its single-pair value
-    against c', for POM/steel with the formula scaled by E_eq / E_steel (the standard is
-    empirical: the ratios are reported, measured 1.34 and 1.31 for steel/steel, 2.12 and
-    2.59 for POM/steel, and held to 0.25-4 as a guard on the order of magnitude)."""
+    mean over A-E (history.csv's mean_mesh_stiffness_N_per_mm_um) against ISO 6336-1's
+    c_gamma_alpha and its single-pair value against c' (low-load factor applied: the seed
+    runs at 25 N/mm), for POM/steel with the formula scaled by E_eq / E_steel. The
+    standard is empirical: the ratios are reported (measured 1.89 and 1.84 for
+    steel/steel, 2.99 and 3.65 for POM/steel) and held to 0.25-5 as a guard on the order
+    of magnitude."""
     for label, ((scene, _, outcome), *_) in (("steel/steel", stiff), ("POM/steel", (pom,))):
         tr = outcome.transmission
         c = tr.mesh_stiffness_N_per_mm_um
         loa = scene.geo.line_of_action
-        in_path = (tr.g_mm >= loa.g_A_mm) & (tr.g_mm <= loa.g_E_mm)
         single = (tr.g_mm > loa.g_B_mm + 0.3) & (tr.g_mm < loa.g_D_mm - 0.3)
         iso = iso_stiffness(scene.case, scene.geo)
-        mean_ratio = float(np.mean(c[in_path])) / iso.mesh
+        mean_ratio = tr.mean_stiffness() / iso.mesh
         single_ratio = float(np.mean(c[single])) / iso.single_pair
-        print(f"{label}: FE mean {np.mean(c[in_path]):.3f} N/(mm um) / ISO c_gamma "
+        print(f"{label}: FE mean {tr.mean_stiffness():.3f} N/(mm um) / ISO c_gamma "
               f"{iso.mesh:.3f} = {mean_ratio:.2f}; FE single-pair {np.mean(c[single]):.3f} / "
-              f"ISO c' {iso.single_pair:.3f} = {single_ratio:.2f}")
-        assert 0.25 < mean_ratio < 4.0 and 0.25 < single_ratio < 4.0
+              f"ISO c' {iso.single_pair:.3f} = {single_ratio:.2f} (ISO low-load factor "
+              f"{iso.load_factor:.3f})")
+        assert 0.25 < mean_ratio < 5.0 and 0.25 < single_ratio < 5.0
+        assert outcome.transmission.summary()["mean_mesh_stiffness_N_per_mm_um"] == (
+            tr.mean_stiffness())
 
 
 def test_pom_pair_touches_outside_the_path_by_its_deflection(pom):
@@ -196,3 +200,19 @@ def test_a_three_tooth_run_writes_the_transmission_error(tmp_path):
     assert row["contact_before_A_mm"] > 0 and row["contact_after_E_mm"] > 0
     assert np.isclose(row["te_peak_to_peak_um"], np.ptp(te["te_um"]), rtol=1e-5)
     assert (run / "te.png").is_file()
+
+
+def test_iso_6336_stiffness_by_hand():
+    """ISO 6336-1 method B for the seed pair, steel on both (E 210,000 MPa), by hand:
+    q' = 0.04723 + 0.15551/36 + 0.25791/36 = 0.0587139, c'_th = 17.0317, C_B = 0.975
+    (h_fP = 1.25 m), C_M = 0.8, E factor 210,000 / 206,000 = 1.019417, low-load factor
+    (16,000 N mm / 45 mm / 14 mm / 100 N/mm)^0.25 = 0.709896: c' = 9.6139 N/(mm um);
+    c_gamma_alpha = c' (0.75 x 1.692447 + 0.25) = 14.6067."""
+    from gearwear_ccx.geometry import pair_geometry
+
+    case = load_case(CASES / "seed_pom_steel.toml")
+    case = replace(case, pinion_material=case.gear_material)
+    iso = iso_stiffness(case, pair_geometry(case.pair))
+    assert iso.single_pair == pytest.approx(9.6139, rel=1e-4)
+    assert iso.mesh == pytest.approx(14.6067, rel=1e-4)
+    assert iso.load_factor == pytest.approx(0.709896, rel=1e-5)

@@ -222,12 +222,12 @@ def _task_result(future, label: str, remote: bool) -> PositionResult:
     except Exception as err:
         if not remote:
             raise
-        what = ("its Dask worker died, and again on the retry" if type(err).__name__ ==
-                "KilledWorker" else f"the Dask task failed ({type(err).__name__}: "
-                f"{one_line(err)})")
+        what = ("its Dask worker died on every try the cluster allows" if
+                type(err).__name__ == "KilledWorker" else
+                f"the Dask task failed ({type(err).__name__}: {one_line(err)})")
         raise SolverError(f"{label}: a position solved on the cluster did not come back: "
                           f"{what}; the cycles before this one are saved: run the same "
-                          "command with --resume") from None
+                          "command with --resume") from err
 
 
 @dataclass(frozen=True)

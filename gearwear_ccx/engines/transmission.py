@@ -93,12 +93,20 @@ class PassTransmission:
         """The history row's view: peak-to-peak TE, the largest share, the reach beyond
         A and E, and the mean mesh stiffness (c_gamma's analogue)."""
         before, after = self.beyond_path_mm()
-        c = self.mesh_stiffness_N_per_mm_um
-        c = c[np.isfinite(c) & (c > 0)]
         return {"te_peak_to_peak_um": float(np.ptp(self.te_um)),
                 "max_load_share": float(np.max(self.share)),
                 "contact_before_A_mm": before, "contact_after_E_mm": after,
-                "mean_mesh_stiffness_N_per_mm_um": float(np.mean(c)) if c.size else np.nan}
+                "mean_mesh_stiffness_N_per_mm_um": self.mean_stiffness()}
+
+    def mean_stiffness(self) -> float:
+        """The mesh stiffness's mean over the path A-E (by g, trapezoidal): ISO 6336-1's
+        c_gamma_alpha analogue."""
+        c = self.mesh_stiffness_N_per_mm_um
+        on = (self.g_mm >= self.g_A_mm) & (self.g_mm <= self.g_E_mm) & np.isfinite(c)
+        if on.sum() < 2:
+            return float("nan")
+        g = self.g_mm[on]
+        return float(np.trapezoid(c[on], g) / (g[-1] - g[0]))
 
 
 def tooth_labels(model: ContactModel) -> tuple[str, ...]:
