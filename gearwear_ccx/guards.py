@@ -17,16 +17,28 @@ from .errors import MeshError
 from .records import CycleRecord
 
 
+def roughness_limit(case: Case, history: list[CycleRecord]) -> float:
+    """The roughness a run may reach: [wear] max_roughness, or twice the first update's
+    when that was rougher already. The measure is relative to VDI 2736's smooth profile,
+    and a pass with neighbouring pairs sharing the load gives a real shape VDI does not
+    have (the kinks where double contact begins and ends, the spot a tip corner touches
+    before A: 337 on the seed with three teeth); no smaller dN changes that ratio."""
+    first = history[0].oscillation_ratio if history else float("nan")
+    return max(case.wear.max_roughness, 2.0 * first) if first == first else (
+        case.wear.max_roughness)
+
+
 def update_rejection(case: Case, quality: float, roughness: float,
                      history: list[CycleRecord]) -> str | None:
     """Why an adaptive update should be redone with a smaller dN, or None to keep it: the
-    mesh below [wear] min_element_quality, or a roughness past max_roughness that is
-    still rising."""
-    rising = not history or roughness > history[-1].oscillation_ratio
+    mesh below [wear] min_element_quality, or a roughness past its limit
+    (:func:`roughness_limit`) that is still rising. The first update is not judged by its
+    roughness: the ratio to VDI's profile does not change with dN."""
     if quality < case.wear.min_element_quality:
         return f"minimum scaled Jacobian {quality:.3f}"
-    if roughness > case.wear.max_roughness and rising:
-        return f"roughness {roughness:.1f} > wear.max_roughness"
+    if (history and roughness > roughness_limit(case, history)
+            and roughness > history[-1].oscillation_ratio):
+        return f"roughness {roughness:.1f} > its limit {roughness_limit(case, history):.1f}"
     return None
 
 
@@ -47,10 +59,10 @@ def check_stability(case: Case, history: list[CycleRecord], out_dir: Path) -> No
             f"{case.wear.min_element_quality:g}; use a smaller cycle increment, more "
             "smoothing passes (or smoothing = \"binomial\") or a coarser contact mesh")
     rough = [h.oscillation_ratio for h in history[-3:]]
-    if (len(rough) == 3 and rough[-1] > case.wear.max_roughness
-            and rough[0] < rough[1] < rough[2]):
+    limit = roughness_limit(case, history)
+    if len(rough) == 3 and rough[-1] > limit and rough[0] < rough[1] < rough[2]:
         raise MeshError(
-            f"the wear field grows rough {where}: roughness {rough[-1]:.1f} > "
-            f"wear.max_roughness = {case.wear.max_roughness:g} and rising over the last "
+            f"the wear field grows rough {where}: roughness {rough[-1]:.1f} > its limit "
+            f"{limit:g} (wear.max_roughness, or twice the first update's) and rising over the last "
             "updates (seed Fig. 11); use a smaller cycle increment, more smoothing passes "
             "or smoothing = \"binomial\"")

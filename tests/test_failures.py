@@ -126,11 +126,13 @@ def test_input_errors_and_damaged_results_exit_1(case, fake, tmp_path, mode, wor
 
 @pytest.mark.ccx
 def test_cutbacks_to_exhaustion_fail_the_run(case, tmp_path):
-    """--dN auto with a roughness limit no update can meet: every update is redone with
+    """--dN auto with a mesh-quality limit no update can meet: every update is redone with
     half the increment until the N/100 floor (12,500 -> 6,250 -> 3,125 -> 2,000 cycles
-    here), then the run stops with exit 1 and a line that says so."""
+    here), then the run stops with exit 1 and a line that says so. (A roughness limit no
+    longer does this at the first update: the roughness is relative to VDI's profile, a
+    ratio no dN changes.)"""
     text = case.read_text().replace('bdm_solver = "scipy"\n',
-                                    'bdm_solver = "scipy"\nmax_roughness = 1e-9\n')
+                                    'bdm_solver = "scipy"\nmin_element_quality = 0.99\n')
     strict = tmp_path / "strict.toml"
     strict.write_text(text)
     cmd = [sys.executable, "-m", "gearwear_ccx.cli", "run", str(strict), "--out",
@@ -139,7 +141,7 @@ def test_cutbacks_to_exhaustion_fail_the_run(case, tmp_path):
     assert res.returncode == 1
     message = _one_line(res)
     assert "degrades after cycle 1 even with dN" in message
-    assert "roughness" in message
+    assert "minimum scaled Jacobian" in message
     cuts = [line for line in res.stdout.splitlines() if "cutting it to" in line]
     assert 1 <= len(cuts) <= MAX_INCREMENT_CUTS
     assert cuts[-1].endswith("cutting it to 2,000")

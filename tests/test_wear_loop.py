@@ -165,7 +165,7 @@ def test_stability_guard_stops_with_a_diagnosis(seed, tmp_path):
     with pytest.raises(MeshError, match=r"after cycle 2 .*scaled Jacobian 0\.010.*smaller cycle"):
         check_stability(seed, [rec(1, 0.47, 20.0), rec(2, 0.01, 20.0)], tmp_path)
     rising = [rec(1, 0.4, 50.0), rec(2, 0.4, 90.0), rec(3, 0.4, 150.0)]
-    with pytest.raises(MeshError, match=r"rough after cycle 3.*150\.0 > wear\.max_roughness"):
+    with pytest.raises(MeshError, match=r"rough after cycle 3.*150\.0 > its limit 100"):
         check_stability(seed, rising, tmp_path)
     falling = [rec(1, 0.4, 300.0), rec(2, 0.4, 200.0), rec(3, 0.4, 150.0)]
     check_stability(seed, falling, tmp_path)  # rough but settling: goes on
@@ -213,3 +213,27 @@ def test_rigid_master_layer_gives_the_full_gears_result(seed, ccx, tmp_path, mon
     for node, p in full.pressure.items():
         assert layer.pressure[node] == pytest.approx(p, rel=1e-5, abs=1e-6)
     assert layer.angle_rad == pytest.approx(full.angle_rad, rel=1e-6)
+
+
+def test_roughness_limit_follows_a_first_update_that_is_rough_by_nature(seed):
+    """The roughness is relative to VDI 2736's smooth profile, so a pass with pairs
+    sharing the load starts rough (337 on the seed with three teeth) and no smaller dN
+    changes that: the first update is not rejected for it, and the limit after it is
+    twice the first update's when that is above [wear] max_roughness (100)."""
+    from gearwear_ccx.guards import roughness_limit, update_rejection
+    from gearwear_ccx.records import CycleRecord
+
+    def rec(rough):
+        return CycleRecord(cycle=1, cycles_done=1000, positions=1, ccx_runs=1, ccx_wall_s=0.0,
+                           iterations=1, max_wear_mm=0.0, max_wear_raw_mm=0.0,
+                           min_scaled_jacobian=0.5, mean_angle_mrad=0.0, wall_s=0.0,
+                           oscillation_ratio=rough)
+
+    assert update_rejection(seed, 0.5, 337.0, []) is None
+    assert roughness_limit(seed, [rec(337.0)]) == 674.0
+    assert roughness_limit(seed, [rec(20.0)]) == 100.0
+    assert update_rejection(seed, 0.5, 600.0, [rec(337.0)]) is None
+    assert "roughness 700.0 > its limit 674.0" in update_rejection(seed, 0.5, 700.0,
+                                                                    [rec(337.0)])
+    assert "roughness 150.0" in update_rejection(seed, 0.5, 150.0, [rec(20.0)])
+    assert "scaled Jacobian" in update_rejection(seed, 0.01, 1.0, [])
