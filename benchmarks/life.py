@@ -92,10 +92,11 @@ ITEMS = {
                                 ["--wear-limit-modules", "0.3", "--max-cycles", "24000000",
                                  *AUTO]),
     # the seed pair with three teeth on each gear: neighbouring pairs share the load (its
-    # Model 1 and Model 2 first, as `gearwear run` makes them), cap as the seed's
+    # Model 1 and Model 2 first, as `gearwear run` makes them); a first run capped at 3e7
+    # had worn 0.50 / 0.46 mm (maximum / flank mean) there, about 1.7e-8 mm a cycle
     "seed-3-teeth-default": ("run", CASES / "seed_pom_steel_3_teeth.toml", []),
     "seed-3-teeth-0.3-module": ("life", CASES / "seed_pom_steel_3_teeth.toml",
-                                ["--wear-limit-modules", "0.3", "--max-cycles", "30000000",
+                                ["--wear-limit-modules", "0.3", "--max-cycles", "50000000",
                                  *AUTO]),
 }
 # docs/ names of the life.png
