@@ -358,7 +358,9 @@ def test_killed_sweep_resumes_to_the_same_table(k_sweep, tmp_path):
     b = pd.read_csv(out / "sweep.csv")
     assert list(a.columns) == list(b.columns) and len(b) == 4
     assert a[["status", "folder", "dN"]].equals(b[["status", "folder", "dN"]])
-    pd.testing.assert_frame_equal(_numeric(a), _numeric(b), check_exact=True)
+    # the points the kill interrupted say they were finished by a second attempt
+    pd.testing.assert_frame_equal(_numeric(a.drop(columns="message")),
+                                  _numeric(b.drop(columns="message")), check_exact=True)
     # points finished before the kill were not run again
     for f in partial["folder"]:
         assert json.loads((out / f / "summary.json").read_text())["runtime_s"] == (
