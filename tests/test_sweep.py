@@ -323,15 +323,24 @@ def _alive(session: int) -> list[str]:
     return [line for line in ps.stdout.splitlines() if line.split()[1][0] != "Z"]
 
 
-@pytest.mark.ccx
-def test_killed_sweep_resumes_to_the_same_table(k_sweep, tmp_path):
+def _start_k_sweep(k_sweep, tmp_path: Path, stdout):
+    """The 4-point sweep started again in ``tmp_path`` as a process of its own session
+    (so that it and its workers can be killed): (the undisturbed sweep's out folder, the
+    sweep file, this run's out folder, the process)."""
     _, ref_out, ref = k_sweep
     assert ref.returncode == 0, ref.stderr
     path = _sweep_file(tmp_path, K_SWEEP)
     out = tmp_path / "out"
     proc = subprocess.Popen([sys.executable, "-m", "gearwear_ccx.cli", "sweep", str(path),
-                             "--out", str(out), "--workers", "2"], stdout=subprocess.DEVNULL,
-                            stderr=subprocess.PIPE, start_new_session=True, cwd=tmp_path)
+                             "--out", str(out), "--workers", "2"], stdout=stdout,
+                            stderr=subprocess.PIPE, text=True, start_new_session=True,
+                            cwd=tmp_path)
+    return ref_out, path, out, proc
+
+
+@pytest.mark.ccx
+def test_killed_sweep_resumes_to_the_same_table(k_sweep, tmp_path):
+    ref_out, path, out, proc = _start_k_sweep(k_sweep, tmp_path, subprocess.DEVNULL)
     deadline = time.monotonic() + 600
     while (not (out / "sweep.csv").exists() and time.monotonic() < deadline
            and proc.poll() is None):
@@ -402,14 +411,7 @@ def test_a_worker_killed_mid_point_is_retried_and_the_sweep_finishes(k_sweep, tm
     a point: Dask runs that point again on a worker (ALLOWED_FAILURES = 1), it resumes
     from what the first attempt saved, and the table is the undisturbed sweep's, value
     for value; the row says it took a second attempt."""
-    _, ref_out, ref = k_sweep
-    assert ref.returncode == 0, ref.stderr
-    path = _sweep_file(tmp_path, K_SWEEP)
-    out = tmp_path / "out"
-    proc = subprocess.Popen([sys.executable, "-m", "gearwear_ccx.cli", "sweep", str(path),
-                             "--out", str(out), "--workers", "2"], stdout=subprocess.PIPE,
-                            stderr=subprocess.PIPE, text=True, start_new_session=True,
-                            cwd=tmp_path)
+    ref_out, _, out, proc = _start_k_sweep(k_sweep, tmp_path, subprocess.PIPE)
     try:
         deadline = time.monotonic() + 600
         victim = None
