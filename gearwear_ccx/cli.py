@@ -108,6 +108,14 @@ def _summary_lines(case: Case, geo: PairGeometry) -> list[str]:
         "path of contact (g from T1, mm): " + ", ".join(
             f"{k} {v:.4f}" for k, v in loa.as_dict().items()),
     ]
+    if geo.helix_angle_rad:
+        lines.insert(1, f"helix {math.degrees(geo.helix_angle_rad):g} deg (base "
+                     f"{math.degrees(geo.base_helix_angle_rad):.4f} deg): the transverse "
+                     f"section's module {p1.module_mm:.4f} mm, pressure angle "
+                     f"{math.degrees(p1.pressure_angle_rad):.4f} deg, shifts "
+                     f"{p1.profile_shift:g}/{p2.profile_shift:g}; overlap ratio "
+                     f"{geo.overlap_ratio(case.face_width_mm):.4f} (contact ratio below: "
+                     "transverse)")
     for name, gear in (("pinion", p1), ("gear", p2)):
         relief = gear.tip_relief
         if relief is not None:
@@ -173,7 +181,8 @@ def geometry(case_path: str, as_json: bool) -> None:
 def face(case_path: str, out_dir: str, ccx_path: str | None, quiet: bool, run_in: bool,
          jobs: int, resume: bool) -> None:
     """The unworn pair's load across the face width under [pair] misalignment_um and
-    lead_crowning_um: K_Hbeta along the path against ISO 6336-1."""
+    lead_crowning_um, and along a helical pair's contact lines (helix_angle_deg): K_Hbeta
+    along the path against ISO 6336-1."""
     from .ccx.solver import find_ccx
     from .run.wear_loop import RunOptions
     from .studies.face import face_lines, run_face
@@ -210,6 +219,7 @@ def vdi(case_path: str, csv_path: str | None, points: int, plot_path: str | None
 
     try:
         case, geo = _load(case_path)
+        case.spur_only("vdi")
         res = vdi_wear(case, points, geo)
         gear = vdi_wear(case, points, geo, body="gear") if case.gear_wears else None
         table = profiles_table([res] if gear is None else [res, gear])

@@ -70,7 +70,7 @@ BAD = [
     (("pair", "module_mm"), KeyError, r"pair\.module_mm is missing"),
     (("pair", "module_mm"), -2.5, r"pair\.module_mm must be > 0"),
     (("pair", "module_mm"), "2.5", r"pair\.module_mm must be a number"),
-    (("pair", "helix_angle_deg"), 15.0, r"pair\.helix_angle_deg only spur gears"),
+    (("pair", "helix_angle_deg"), 31.0, r"pair\.helix_angle_deg allowed -30 to 30 degrees"),
     (("pair", "face_width_mm"), 0.0, r"pair\.face_width_mm must be > 0"),
     (("pair", "pressure_angle_deg"), 45.0, r"pair\.pressure_angle_deg must be <= 35"),
     (("pair", "width"), 3.0, r"pair\.width is not a known key"),

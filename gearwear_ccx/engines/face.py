@@ -161,18 +161,29 @@ def share_rotation(curve: TorqueCurve, points: FacePoints, total_torque_Nmm: flo
 
 @dataclass(frozen=True)
 class FacePosition:
-    """One position of the pass across the face."""
+    """One position of the pass across the face: per contact its load and largest
+    pressure; a spur pair has one contact per point, a helical pair (engines/helical.py)
+    one per point and tooth pair touching there (``point_index``, ``pair``, its g)."""
 
     g_mm: float
     angle_rad: float  # the common rotation
     torque_Nmm: float  # the position's torque over the whole face
-    load_N_per_mm: np.ndarray  # per point: torque per mm over r_b1
-    p_max_MPa: np.ndarray  # per point
-    curve: TorqueCurve
+    load_N_per_mm: np.ndarray  # per contact: torque per mm over r_b1
+    p_max_MPa: np.ndarray  # per contact
+    curve: TorqueCurve  # the transverse model's at g_mm
+    point_index: np.ndarray | None = None  # None: contact i is point i
+    pair: np.ndarray | None = None
+    contact_g_mm: np.ndarray | None = None
+
+    def weights(self, points: FacePoints) -> np.ndarray:
+        """Each contact's width across the face (mm)."""
+        return points.weight_mm if self.point_index is None else \
+            points.weight_mm[self.point_index]
 
     def face_load_factor(self, points: FacePoints) -> float:
-        """K_Hbeta: the largest load per unit length over the face's mean."""
-        mean = float(points.weight_mm @ self.load_N_per_mm) / float(points.weight_mm.sum())
+        """K_Hbeta: the largest load per unit length over the contacts' mean."""
+        weight = self.weights(points)
+        mean = float(weight @ self.load_N_per_mm) / float(weight.sum())
         return float(self.load_N_per_mm.max() / mean)
 
 
@@ -220,10 +231,16 @@ def face_pass(scene: Scene, model: ContactModel, bodies: CondensedBodies,
 
 
 def face_table(results: list[FacePosition], points: FacePoints) -> pd.DataFrame:
-    """face.csv: one row per position and point across the face."""
-    rows = [pd.DataFrame({"g_mm": r.g_mm, "z_mm": points.z_mm, "gap_um": 1e3 * points.gap_mm,
-                          "load_N_per_mm": r.load_N_per_mm, "p_max_MPa": r.p_max_MPa})
-            for r in results]
+    """face.csv: one row per position and contact (a spur pair's: per point across the
+    face; a helical pair's also per tooth pair, with its g on that pair's path)."""
+    rows = []
+    for r in results:
+        at = np.arange(len(points.z_mm)) if r.point_index is None else r.point_index
+        rows.append(pd.DataFrame({
+            "g_mm": r.g_mm, "z_mm": points.z_mm[at], "gap_um": 1e3 * points.gap_mm[at],
+            "pair": 0 if r.pair is None else r.pair,
+            "contact_g_mm": r.g_mm if r.contact_g_mm is None else r.contact_g_mm,
+            "load_N_per_mm": r.load_N_per_mm, "p_max_MPa": r.p_max_MPa}))
     return pd.concat(rows, ignore_index=True)
 
 

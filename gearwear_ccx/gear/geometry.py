@@ -20,7 +20,7 @@ geometry), DIN 3960; Ohlendorf's degree of tooth loss as quoted in VDI 2736-2.
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 
 import numpy as np
 
@@ -82,6 +82,9 @@ class PairSpec:
     gear: GearSpec
     rack: BasicRack = BasicRack()
     center_distance_mm: float | None = None  # None: zero-backlash working distance
+    # the pinion's helix angle at the reference circle (> 0 right hand, the gear the
+    # other hand); module_mm, pressure_angle_deg, the rack and the shifts are normal ones
+    helix_angle_deg: float = 0.0
 
 
 @dataclass(frozen=True)
@@ -161,6 +164,22 @@ class PairGeometry:
     tip_clearance_pinion_mm: float  # pinion tip to gear root
     tip_clearance_gear_mm: float  # gear tip to pinion root
     warnings: tuple[str, ...] = field(default_factory=tuple)
+    # a helical pair: the gears above are its transverse section (module m_t, pressure
+    # angle alpha_t); the helix at the reference circle (signed: the pinion's hand) and
+    # the normal module; 0 and the module for a spur pair
+    helix_angle_rad: float = 0.0
+    normal_module_mm: float = 0.0
+
+    @property
+    def base_helix_angle_rad(self) -> float:
+        """beta_b: tan(beta_b) = tan(beta) cos(alpha_t) (signed as the helix)."""
+        return math.atan(math.tan(self.helix_angle_rad)
+                         * math.cos(self.pinion.pressure_angle_rad))
+
+    def overlap_ratio(self, face_width_mm: float) -> float:
+        """eps_beta = b sin|beta| / (pi m_n)."""
+        return (face_width_mm * abs(math.sin(self.helix_angle_rad))
+                / (math.pi * self.normal_module_mm))
 
     @property
     def gear_ratio(self) -> float:
@@ -418,8 +437,39 @@ def _line_of_action(p1: GearGeometry, p2: GearGeometry, a: float, alpha_w: float
                         g_D_mm=g_A + pb, g_E_mm=g_E)
 
 
+def transverse_section(spec: PairSpec) -> PairSpec:
+    """The spur pair that is a helical pair's transverse section: module m_n / cos(beta),
+    tan(alpha_t) = tan(alpha_n) / cos(beta), the rack's heights and the shifts the same in
+    mm (their coefficients times cos(beta)), the tooth thinning (normal) over cos(beta).
+    The rack's tip radius rho_fP, an ellipse in the transverse plane, is kept as the
+    circle of the same height: the root fillet is approximate, the involute exact. Tip
+    relief and tip rounding are taken in the transverse section. A spur pair is itself."""
+    if spec.helix_angle_deg == 0.0:
+        return spec
+    if abs(spec.helix_angle_deg) > 45.0:
+        raise GeometryError(f"helix_angle_deg = {spec.helix_angle_deg:g}: allowed -45 to 45")
+    cos_b = math.cos(math.radians(spec.helix_angle_deg))
+    alpha_t = math.atan(math.tan(math.radians(spec.pressure_angle_deg)) / cos_b)
+
+    def section(gear: GearSpec) -> GearSpec:
+        return replace(gear, profile_shift=gear.profile_shift * cos_b,
+                       tooth_thinning_mm=gear.tooth_thinning_mm / cos_b)
+
+    rack = spec.rack
+    return replace(spec, module_mm=spec.module_mm / cos_b,
+                   pressure_angle_deg=math.degrees(alpha_t), pinion=section(spec.pinion),
+                   gear=section(spec.gear), helix_angle_deg=0.0,
+                   rack=BasicRack(rack.addendum * cos_b, rack.dedendum * cos_b,
+                                  rack.root_radius * cos_b))
+
+
 def pair_geometry(spec: PairSpec) -> PairGeometry:
-    """Derive the pair's working geometry and check that it can run."""
+    """Derive the pair's working geometry and check that it can run (a helical pair's
+    is its transverse section's, with the helix beside it)."""
+    if spec.helix_angle_deg != 0.0:
+        section = pair_geometry(transverse_section(spec))
+        return replace(section, helix_angle_rad=math.radians(spec.helix_angle_deg),
+                       normal_module_mm=spec.module_mm)
     if spec.module_mm <= 0:
         raise GeometryError(f"module_mm = {spec.module_mm}: must be > 0")
     if not 10.0 <= spec.pressure_angle_deg <= 35.0:
@@ -465,7 +515,7 @@ def pair_geometry(spec: PairSpec) -> PairGeometry:
         approach_ratio=(loa.g_C_mm - loa.g_A_mm) / pb,
         recess_ratio=(loa.g_E_mm - loa.g_C_mm) / pb,
         backlash_circumferential_mm=backlash, tip_clearance_pinion_mm=c1,
-        tip_clearance_gear_mm=c2, warnings=tuple(warnings),
+        tip_clearance_gear_mm=c2, warnings=tuple(warnings), normal_module_mm=m,
     )
 
 

@@ -207,14 +207,26 @@ class Case:
 
     def even_face(self) -> None:
         """The wear run models one transverse section carrying the face's mean load: it
-        refuses misalignment and crowning, which `gearwear face` takes."""
-        if not self.face.even:
+        refuses a helix, misalignment and crowning, which `gearwear face` takes."""
+        if self.face.even and self.pair.helix_angle_deg == 0.0:
+            return
+        keys = ("pair.helix_angle_deg" if self.face.even else
+                "pair.misalignment_um or a lead_crowning_um")
+        raise InputError(
+            f"{self.source or self.name}: {keys} is set, and the wear runs (gearwear "
+            "run, life, sweep, fit) follow the wear of one transverse section under the "
+            "face's mean load (the wear across the face is not modelled yet); `gearwear "
+            "face` gives the unworn pair's load across the face; remove the keys to run "
+            "the wear")
+
+    def spur_only(self, command: str) -> None:
+        """Refuse a helical pair where only the spur pair's formulas are built."""
+        if self.pair.helix_angle_deg != 0.0:
             raise InputError(
-                f"{self.source or self.name}: pair.misalignment_um or a lead_crowning_um "
-                "is set, and the wear runs (gearwear run, life, sweep, fit) follow the "
-                "wear of one transverse section under the face's mean load (the wear "
-                "across the face is not modelled yet); `gearwear face` gives the unworn "
-                "pair's load across the face; remove the keys to run the wear")
+                f"{self.source or self.name}: pair.helix_angle_deg = "
+                f"{self.pair.helix_angle_deg:g}, and `gearwear {command}` has VDI 2736's "
+                "spur formulas only (the helical ones are not built); `gearwear face` and "
+                "`gearwear geometry` take the helix, or set helix_angle_deg = 0")
 
     def cycle_increments(self) -> tuple[int, ...]:
         """The dN of each model to run: as set, else the seed's Model 1 and Model 2."""
@@ -361,6 +373,10 @@ def _boolean(v: Any) -> bool:
     return v
 
 
+# helical pairs up to this helix angle (ISO 6336-1's mesh stiffness holds to 30 degrees)
+MAX_HELIX_DEG = 30.0
+
+
 def _rigid(v: Any) -> str:
     if isinstance(v, bool):
         return "yes" if v else "no"
@@ -369,15 +385,16 @@ def _rigid(v: Any) -> str:
 
 def _helix(v: Any) -> float:
     v = _number(unit="degrees")(v)
-    if v != 0.0:
-        raise ValueError(f"only spur gears (0) are supported, got {v:g}")
+    if abs(v) > MAX_HELIX_DEG:
+        raise ValueError(f"allowed -{MAX_HELIX_DEG:g} to {MAX_HELIX_DEG:g} degrees (the "
+                         f"pinion's hand: > 0 right, < 0 left), got {v:g}")
     return v
 
 
 _described(_int_list, "list of integers", "", ">= 1 each")
 _described(_boolean, "boolean", "", "true | false")
 _described(_rigid, "string or boolean", "", '"auto" | "yes" | "no" (true | false)')
-_described(_helix, "number", "degrees", "0 (spur gears only)")
+_described(_helix, "number", "degrees", f"-{MAX_HELIX_DEG:g} to {MAX_HELIX_DEG:g}")
 
 
 def _table(x_name: str, x_unit: str, value: Checker, *, x_lo: float | None = None
@@ -805,6 +822,11 @@ def _materials_at_operation(where: str, op: OperatingConditions | None, pair: Pa
     without [operation]). Temperatures are computed with the tables' room values
     irrelevant: VDI 2736 Part 2's temperature needs no modulus, only which pair it is."""
     temps: dict[str, ToothTemperatures] = {}
+    if op is not None and pair.helix_angle_deg != 0.0:
+        raise _fail(where, "operation", "is given with pair.helix_angle_deg = "
+                    f"{pair.helix_angle_deg:g}: VDI 2736 Part 2's temperatures are built for "
+                    "spur pairs only; remove [operation] (the materials at their room "
+                    "values) or set helix_angle_deg = 0")
     if op is not None:
         kind = pair_kind(chosen["pinion"].youngs_modulus_MPa,
                          chosen["gear"].youngs_modulus_MPa)
@@ -887,6 +909,7 @@ def parse_case(data: Mapping[str, Any], where: str = "case") -> Case:
         rack=BasicRack(rack["addendum_coefficient"], rack["dedendum_coefficient"],
                        rack["root_radius_coefficient"]),
         center_distance_mm=pair["center_distance_mm"],
+        helix_angle_deg=pair["helix_angle_deg"],
     )
     chosen, temperatures = _materials_at_operation(where, operation, pair_spec, chosen,
                                                    load["torque_Nm"], pair["face_width_mm"])

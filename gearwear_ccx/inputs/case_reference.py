@@ -41,7 +41,8 @@ SECTIONS = (
 MEANINGS: dict[str, str] = {
     "pair.module_mm": "normal module m",
     "pair.pressure_angle_deg": "pressure angle of the basic rack",
-    "pair.helix_angle_deg": "helix angle; only spur gears are modelled",
+    "pair.helix_angle_deg": "helix angle at the reference circle, > 0 a right-hand pinion "
+                            "(`gearwear face`; the wear runs are spur only)",
     "pair.face_width_mm": "face width b (the plane-strain model is per mm of it)",
     "pair.center_distance_mm": "working centre distance",
     "pair.misalignment_um": "helix slope mismatch over the face width (ISO 6336-1's f_ma): "

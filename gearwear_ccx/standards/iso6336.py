@@ -46,21 +46,26 @@ class IsoStiffness:
 
 
 def iso_stiffness(case: Case, geo: PairGeometry) -> IsoStiffness:
-    """c' and c_gamma_alpha of the case's spur pair (z_n = z), scaled by E."""
-    z1, z2 = geo.pinion.teeth, geo.gear.teeth
-    x1, x2 = geo.pinion.profile_shift, geo.gear.profile_shift
+    """c' and c_gamma_alpha of the case's pair, scaled by E: for a helical pair with the
+    virtual numbers of teeth z_n = z / (cos^2(beta_b) cos(beta)), the normal shifts,
+    rack and pressure angle, and c' times cos(beta) (ISO 6336-1, up to 30 degrees)."""
+    beta = geo.helix_angle_rad
+    cos_b = math.cos(beta)
+    virtual = 1.0 / (math.cos(geo.base_helix_angle_rad) ** 2 * cos_b)
+    z1, z2 = geo.pinion.teeth * virtual, geo.gear.teeth * virtual
+    x1, x2 = geo.pinion.profile_shift / cos_b, geo.gear.profile_shift / cos_b
     c = Q_COEFFICIENTS
     q = (c[0] + c[1] / z1 + c[2] / z2 + c[3] * x1 + c[4] * x1 / z1 + c[5] * x2
          + c[6] * x2 / z2 + c[7] * x1**2 + c[8] * x2**2)
-    alpha_deg = math.degrees(geo.pinion.pressure_angle_rad)
-    c_b = ((1.0 + 0.5 * (1.2 - geo.pinion.rack.dedendum))
+    alpha_deg = math.degrees(math.atan(math.tan(geo.pinion.pressure_angle_rad) * cos_b))
+    c_b = ((1.0 + 0.5 * (1.2 - geo.pinion.rack.dedendum / cos_b))
            * (1.0 - 0.02 * (20.0 - alpha_deg)))
     e1 = case.pinion_material.youngs_modulus_MPa
     e2 = case.gear_material.youngs_modulus_MPa
     factor = 2.0 * e1 * e2 / (e1 + e2) / STEEL_MODULUS_MPA
     line_load = case.torque_Nmm / geo.pinion.reference_radius_mm / case.face_width_mm
     load = min(1.0, line_load / LOW_LOAD_N_PER_MM) ** 0.25
-    single = (1.0 / q) * C_M * c_b * factor * load  # C_R = 1, cos(beta) = 1
+    single = (1.0 / q) * C_M * c_b * factor * load * cos_b  # C_R = 1
     return IsoStiffness(single, single * (0.75 * geo.contact_ratio + 0.25), factor, load)
 
 

@@ -33,6 +33,7 @@ from ..engines.face import (
     face_table,
     secant_stiffness,
 )
+from ..engines.helical import contact_line_length_mm, helical_pass
 from ..engines.seam import PassSettings
 from ..inputs.case import Case, FaceSpec
 from ..model.positions import pass_positions
@@ -63,13 +64,16 @@ class FaceSummary:
     iso_load_N_per_mm: float  # F_t / b
     wall_s: float
     run_in: dict | None = None  # with --run-in: studies/face_life.run_in_summary
+    helix: dict | None = None  # a helical pair: its helix and contact lines (_helix_block)
 
 
 def _formula(result: FacePosition, case: Case, base_radius_mm: float) -> tuple[float, float]:
     """(ISO's formula with the model's secant stiffness and normal load per mm, that
-    stiffness) at one position; NaN with crowning (the formula is the misalignment's)."""
+    stiffness) at one position; NaN with crowning (the formula is the misalignment's) or
+    a helix (the load varies along the contact lines)."""
     c = secant_stiffness(result, case, base_radius_mm)
-    if case.face.pinion_crowning_mm + case.face.gear_crowning_mm > 0.0:
+    if (case.face.pinion_crowning_mm + case.face.gear_crowning_mm > 0.0
+            or case.pair.helix_angle_deg != 0.0):
         return math.nan, c
     load = result.torque_Nmm / case.face_width_mm / base_radius_mm
     return face_load_factor(1e3 * case.face.misalignment_mm, c, load), c
@@ -89,7 +93,36 @@ def summarise(case: Case, geo, results: list[FacePosition], points: FacePoints,
     return FaceSummary(
         len(points.z_mm), case.face_width_mm, 1e3 * case.face.misalignment_mm,
         1e3 * crowning, [r.g_mm for r in results], factors, [f for f, _ in formula],
-        [c for _, c in formula], factors[k], results[k].g_mm, iso, c_iso, load_iso, wall_s)
+        [c for _, c in formula], factors[k], results[k].g_mm, iso, c_iso, load_iso, wall_s,
+        helix=_helix_block(case, geo, results, points) if geo.helix_angle_rad else None)
+
+
+def _helix_block(case: Case, geo, results: list[FacePosition], points: FacePoints) -> dict:
+    """face.json's helix block: the helix, the overlap ratio, per position the contact
+    lines' length (all, and those carrying load) and their mean over one base pitch
+    around the pitch point against ISO 6336's b eps_alpha / cos(beta_b)."""
+    g = np.array([r.g_mm for r in results])
+    loaded = np.array([contact_line_length_mm(r, points, geo, True) for r in results])
+    geometric = np.array([contact_line_length_mm(r, points, geo, False) for r in results])
+    pb, centre = geo.pinion.base_pitch_mm, geo.line_of_action.g_C_mm
+    window = np.linspace(centre - 0.5 * pb, centre + 0.5 * pb, 401)
+    inside = (window >= g[0]) & (window <= g[-1])
+    mean = (float(np.mean(np.interp(window, g, loaded))) if inside.all() else None)
+    cos_bb = math.cos(geo.base_helix_angle_rad)
+    return {
+        "helix_angle_deg": math.degrees(geo.helix_angle_rad),
+        "base_helix_angle_deg": math.degrees(geo.base_helix_angle_rad),
+        "normal_module_mm": geo.normal_module_mm,
+        "transverse_module_mm": geo.pinion.module_mm,
+        "transverse_pressure_angle_deg": math.degrees(geo.pinion.pressure_angle_rad),
+        "transverse_contact_ratio": geo.contact_ratio,
+        "overlap_ratio": geo.overlap_ratio(case.face_width_mm),
+        "contact_line_length_mm": loaded.tolist(),
+        "geometric_contact_line_length_mm": geometric.tolist(),
+        "mean_contact_line_length_mm": mean,
+        "iso_mean_contact_line_length_mm": case.face_width_mm * geo.contact_ratio / cos_bb,
+        "one_pair_model": max(case.mesh.pinion_teeth, case.mesh.gear_teeth) == 1,
+    }
 
 
 def run_face(case: Case, out_dir: Path, ccx: CcxInfo, report: Reporter | None = None,
@@ -107,7 +140,8 @@ def run_face(case: Case, out_dir: Path, ccx: CcxInfo, report: Reporter | None = 
     bodies = CondensedEngine(ccx, report).bodies(scene, model, out_dir / "work", settings,
                                                  "the unworn mesh")
     points = face_points(case)
-    results = face_pass(scene, model, bodies, pass_positions(case, scene.geo, 0.0), report)
+    one_pass = helical_pass if scene.geo.helix_angle_rad else face_pass
+    results = one_pass(scene, model, bodies, pass_positions(case, scene.geo, 0.0), report)
     report.run_finished()
     face_table(results, points).to_csv(out_dir / "face.csv", index=False,
                                        float_format="%.9g")
@@ -155,9 +189,33 @@ def face_lines(summary: FaceSummary) -> list[str]:
         lines.append(f"ISO's formula with the model's own mesh stiffness there "
                      f"({summary.model_stiffness_N_per_mm_um[k]:.2f} N/(mm um)): "
                      f"{formula:.3f}")
+    if summary.helix:
+        lines += _helix_lines(summary.helix)
     lines.append("(sections across the face coupled only by the common rotation, as ISO "
                  "6336-1's model: no shear between them; the unworn pair)")
     return lines + (_run_in_lines(summary.run_in) if summary.run_in else [])
+
+
+def _helix_lines(block: dict) -> list[str]:
+    """A helical pair's lines: its helix and the contact lines' length."""
+    mean = block["mean_contact_line_length_mm"]
+    iso = block["iso_mean_contact_line_length_mm"]
+    pairs = ("the one tooth pair's curves summed over the pairs touching" if
+             block["one_pair_model"] else "the model's neighbouring teeth share the load")
+    return [
+        f"helix {block['helix_angle_deg']:g} deg (base {block['base_helix_angle_deg']:.3f}"
+        f" deg), transverse module {block['transverse_module_mm']:.4f} mm, alpha_t "
+        f"{block['transverse_pressure_angle_deg']:.4f} deg; eps_alpha "
+        f"{block['transverse_contact_ratio']:.3f}, eps_beta {block['overlap_ratio']:.3f} "
+        f"({pairs})",
+        "contact lines carrying load: "
+        f"{min(block['contact_line_length_mm']):.2f}-{max(block['contact_line_length_mm']):.2f}"
+        " mm along the path; " + ("their mean over a base pitch not covered by the pass"
+                                  if mean is None else
+                                  f"mean over a base pitch {mean:.3f} mm, ISO 6336's "
+                                  f"b eps_alpha / cos(beta_b) {iso:.3f} mm "
+                                  f"({100.0 * (mean / iso - 1.0):+.2f} %)"),
+    ]
 
 
 def _run_in_lines(block: dict) -> list[str]:

@@ -57,7 +57,14 @@ class FaceRunIn:
 
 
 def check_run_in(case: Case) -> None:
-    """The run-in's gap correction is linear in the load: a constant k_w only."""
+    """The run-in's gap correction is linear in the load: a constant k_w only; and it
+    wears the even face's transverse life, a spur pair's."""
+    if case.pair.helix_angle_deg != 0.0:
+        raise InputError(f"{case.source or case.name}: pair.helix_angle_deg = "
+                         f"{case.pair.helix_angle_deg:g}: the run-in spreads a spur pair's "
+                         "transverse life over the face, and a helical pair's wear along "
+                         "its contact lines is not modelled yet; run `gearwear face` "
+                         "without --run-in")
     if case.wear.law.law != "constant":
         raise InputError(f"{case.source or case.name}: wear.law = \"{case.wear.law.law}\": "
                          "the face's run-in scales the mean load's wear by each section's "

@@ -497,8 +497,9 @@ def plot_face(out_dir: Path, geo: PairGeometry, summary, title: str) -> Path:
     for j, (name, g) in enumerate(geo.line_of_action.as_dict().items()):
         at = g_all[int(np.argmin(np.abs(g_all - g)))]
         rows = table[table["g_mm"] == at]
-        top.plot(rows["z_mm"], rows["load_N_per_mm"], "-", color=f"C{j}",
-                 label=f"near {name} (g = {at:.2f} mm)")
+        for k, (_, pair) in enumerate(rows.groupby("pair")):  # a helical pair: per pair
+            top.plot(pair["z_mm"], pair["load_N_per_mm"], "-", color=f"C{j}",
+                     label=None if k else f"near {name} (g = {at:.2f} mm)")
     top.set_xlabel("z across the face / mm")
     top.set_ylabel("load per unit length / (N/mm)")
     top.set_title(title, fontsize=10)
