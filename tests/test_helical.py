@@ -183,11 +183,14 @@ def test_helical_seed_balances_and_its_light_load_lines_are_iso(tmp_path):
 
 @pytest.mark.ccx
 def test_gearwear_face_on_a_helical_case(tmp_path):
-    """`gearwear face` on the coarse seed made helical (20 degrees, left hand): face.json's
-    helix block holds the helix and eps_beta, face.csv a row per contact with its pair,
-    and the mean contact line over a base pitch within 1 % of ISO's."""
+    """`gearwear face` on the coarse seed made helical (20 degrees, left hand) and
+    misaligned by 20 um: face.json's helix block holds the helix and eps_beta, face.csv a
+    row per contact with its pair, the mean contact line over a base pitch is within 1 %
+    of ISO's, and the misalignment's own factor (over the aligned face on the same
+    curves) lies between 1 and the peak-over-mean factor."""
     case_path = tmp_path / "helical.toml"
-    text = SEED.read_text().replace("helix_angle_deg = 0.0", "helix_angle_deg = -20.0")
+    text = SEED.read_text().replace("helix_angle_deg = 0.0",
+                                    "helix_angle_deg = -20.0\nmisalignment_um = 20.0")
     text = text.replace("contact_size_mm = 0.045", "contact_size_mm = 0.1")
     case_path.write_text(text)
     res = CliRunner().invoke(main, ["face", str(case_path), "--out", str(tmp_path / "out"),
@@ -199,6 +202,8 @@ def test_gearwear_face_on_a_helical_case(tmp_path):
         14.0 * math.sin(math.radians(20.0)) / (math.pi * 2.5), rel=1e-12)
     assert block["mean_contact_line_length_mm"] == pytest.approx(
         block["iso_mean_contact_line_length_mm"], rel=0.01)
+    summary = json.loads((tmp_path / "out" / "face.json").read_text())
+    assert 1.0 < block["largest_deviation_factor"] < summary["largest"]
     import pandas as pd
 
     table = pd.read_csv(tmp_path / "out" / "face.csv")

@@ -239,22 +239,28 @@ def curve_grid(scene: Scene, bodies: CondensedBodies, flanks: Flanks,
     return CurveGrid(np.array([p.g_mm for p in positions]), curves)
 
 
+def face_on_grid(scene: Scene, bodies: CondensedBodies, grid: CurveGrid,
+                 positions: list[Position], points: FacePoints, label: str = "face"
+                 ) -> list[FacePosition]:
+    """The helical face (sections ``points``) with its middle at every position, on the
+    pass's curves (extended in place where a section needs more torque)."""
+    case = scene.case
+    setting = HelicalSetting(points, (positions[0].g_mm, positions[-1].g_mm),
+                             max(case.mesh.pinion_teeth, case.mesh.gear_teeth) == 1)
+    elastic = initial_angle_guess(case, scene.geo)
+    out = [solve_helical_position(scene, bodies, grid, pos.g_mm, setting, elastic, label)
+           for pos in positions]
+    return [replace(r, curve=grid.curves[int(np.argmin(np.abs(grid.g_mm - r.g_mm)))])
+            for r in out]
+
+
 def helical_pass(scene: Scene, model: ContactModel, bodies: CondensedBodies,
                  positions: list[Position], report: Reporter | None = None,
                  label: str = "face") -> list[FacePosition]:
     """The helical face with its middle at every position of the pass."""
-    report = report or Reporter()
-    case = scene.case
-    grid = curve_grid(scene, bodies, Flanks.of(model), positions, report, label)
-    setting = HelicalSetting(face_points(case), (positions[0].g_mm, positions[-1].g_mm),
-                             max(case.mesh.pinion_teeth, case.mesh.gear_teeth) == 1)
-    elastic = initial_angle_guess(case, scene.geo)
-    out = []
-    for pos in positions:
-        out.append(solve_helical_position(scene, bodies, grid, pos.g_mm, setting, elastic,
-                                          label))
-    return [replace(r, curve=grid.curves[int(np.argmin(np.abs(grid.g_mm - r.g_mm)))])
-            for r in out]
+    grid = curve_grid(scene, bodies, Flanks.of(model), positions, report or Reporter(),
+                      label)
+    return face_on_grid(scene, bodies, grid, positions, face_points(scene.case), label)
 
 
 def contact_line_length_mm(result: FacePosition, points: FacePoints, geo: PairGeometry,
@@ -269,5 +275,5 @@ def contact_line_length_mm(result: FacePosition, points: FacePoints, geo: PairGe
 
 
 __all__ = ["Contacts", "CurveGrid", "HelicalSetting", "contact_line_length_mm",
-           "contacts_at", "curve_grid", "helical_pass", "shared_rotation",
+           "contacts_at", "curve_grid", "face_on_grid", "helical_pass", "shared_rotation",
            "solve_helical_position"]

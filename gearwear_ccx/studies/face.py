@@ -33,7 +33,8 @@ from ..engines.face import (
     face_table,
     secant_stiffness,
 )
-from ..engines.helical import contact_line_length_mm, helical_pass
+from ..engines.fields import Flanks
+from ..engines.helical import contact_line_length_mm, curve_grid, face_on_grid
 from ..engines.seam import PassSettings
 from ..inputs.case import Case, FaceSpec
 from ..model.positions import pass_positions
@@ -80,7 +81,7 @@ def _formula(result: FacePosition, case: Case, base_radius_mm: float) -> tuple[f
 
 
 def summarise(case: Case, geo, results: list[FacePosition], points: FacePoints,
-              wall_s: float) -> FaceSummary:
+              wall_s: float, aligned: list[FacePosition] | None = None) -> FaceSummary:
     rb = geo.pinion.base_radius_mm
     factors = [r.face_load_factor(points) for r in results]
     formula = [_formula(r, case, rb) for r in results]
@@ -94,20 +95,31 @@ def summarise(case: Case, geo, results: list[FacePosition], points: FacePoints,
         len(points.z_mm), case.face_width_mm, 1e3 * case.face.misalignment_mm,
         1e3 * crowning, [r.g_mm for r in results], factors, [f for f, _ in formula],
         [c for _, c in formula], factors[k], results[k].g_mm, iso, c_iso, load_iso, wall_s,
-        helix=_helix_block(case, geo, results, points) if geo.helix_angle_rad else None)
+        helix=(_helix_block(case, geo, results, points, aligned) if geo.helix_angle_rad
+               else None))
 
 
-def _helix_block(case: Case, geo, results: list[FacePosition], points: FacePoints) -> dict:
+def _helix_block(case: Case, geo, results: list[FacePosition], points: FacePoints,
+                 aligned: list[FacePosition] | None) -> dict:
     """face.json's helix block: the helix, the overlap ratio, per position the contact
     lines' length (all, and those carrying load) and their mean over one base pitch
-    around the pitch point against ISO 6336's b eps_alpha / cos(beta_b)."""
+    around the pitch point against ISO 6336's b eps_alpha / cos(beta_b); with
+    misalignment or crowning, per position the largest load per unit length over the
+    aligned face's (the deviations' own factor, ISO's K_Hbeta's counterpart: an aligned
+    helical pair's load already varies along its contact lines)."""
+    deviation = (None if aligned is None else
+                 [float(r.load_N_per_mm.max() / a.load_N_per_mm.max())
+                  for r, a in zip(results, aligned, strict=True)])
+    one_pair = max(case.mesh.pinion_teeth, case.mesh.gear_teeth) == 1
     g = np.array([r.g_mm for r in results])
     loaded = np.array([contact_line_length_mm(r, points, geo, True) for r in results])
     geometric = np.array([contact_line_length_mm(r, points, geo, False) for r in results])
     pb, centre = geo.pinion.base_pitch_mm, geo.line_of_action.g_C_mm
     window = np.linspace(centre - 0.5 * pb, centre + 0.5 * pb, 401)
     inside = (window >= g[0]) & (window <= g[-1])
-    mean = (float(np.mean(np.interp(window, g, loaded))) if inside.all() else None)
+    mean = float(np.mean(np.interp(window, g, loaded))) if inside.all() else None
+    if not one_pair:  # a section's curve holds all its pairs: the lines are not resolved
+        loaded, geometric, mean = None, None, None
     cos_bb = math.cos(geo.base_helix_angle_rad)
     return {
         "helix_angle_deg": math.degrees(geo.helix_angle_rad),
@@ -117,12 +129,27 @@ def _helix_block(case: Case, geo, results: list[FacePosition], points: FacePoint
         "transverse_pressure_angle_deg": math.degrees(geo.pinion.pressure_angle_rad),
         "transverse_contact_ratio": geo.contact_ratio,
         "overlap_ratio": geo.overlap_ratio(case.face_width_mm),
-        "contact_line_length_mm": loaded.tolist(),
-        "geometric_contact_line_length_mm": geometric.tolist(),
+        "contact_line_length_mm": None if loaded is None else loaded.tolist(),
+        "geometric_contact_line_length_mm": None if geometric is None else geometric.tolist(),
         "mean_contact_line_length_mm": mean,
         "iso_mean_contact_line_length_mm": case.face_width_mm * geo.contact_ratio / cos_bb,
-        "one_pair_model": max(case.mesh.pinion_teeth, case.mesh.gear_teeth) == 1,
+        "one_pair_model": one_pair,
+        "deviation_factor": deviation,
+        "largest_deviation_factor": None if deviation is None else max(deviation),
     }
+
+
+def _helical_results(scene, model, bodies, positions, points: FacePoints,
+                     report: Reporter) -> tuple[list[FacePosition], list | None]:
+    """A helical pair's face on the pass's curves, and (with misalignment or crowning)
+    the aligned face on the same curves, whose largest load the deviations' factor is
+    taken against."""
+    grid = curve_grid(scene, bodies, Flanks.of(model), positions, report, "face")
+    results = face_on_grid(scene, bodies, grid, positions, points)
+    if scene.case.face.even:
+        return results, None
+    aligned = replace(points, gap_mm=np.zeros_like(points.gap_mm))
+    return results, face_on_grid(scene, bodies, grid, positions, aligned)
 
 
 def run_face(case: Case, out_dir: Path, ccx: CcxInfo, report: Reporter | None = None,
@@ -140,12 +167,17 @@ def run_face(case: Case, out_dir: Path, ccx: CcxInfo, report: Reporter | None = 
     bodies = CondensedEngine(ccx, report).bodies(scene, model, out_dir / "work", settings,
                                                  "the unworn mesh")
     points = face_points(case)
-    one_pass = helical_pass if scene.geo.helix_angle_rad else face_pass
-    results = one_pass(scene, model, bodies, pass_positions(case, scene.geo, 0.0), report)
+    positions = pass_positions(case, scene.geo, 0.0)
+    aligned = None
+    if scene.geo.helix_angle_rad:
+        results, aligned = _helical_results(scene, model, bodies, positions, points, report)
+    else:
+        results = face_pass(scene, model, bodies, positions, report)
     report.run_finished()
     face_table(results, points).to_csv(out_dir / "face.csv", index=False,
                                        float_format="%.9g")
-    summary = summarise(case, scene.geo, results, points, time.perf_counter() - t0)
+    summary = summarise(case, scene.geo, results, points, time.perf_counter() - t0,
+                        aligned)
     if run_in is not None:
         summary = replace(summary, run_in=_run_in(case, scene.geo, results, points,
                                                   out_dir, ccx, report, run_in))
@@ -202,20 +234,31 @@ def _helix_lines(block: dict) -> list[str]:
     iso = block["iso_mean_contact_line_length_mm"]
     pairs = ("the one tooth pair's curves summed over the pairs touching" if
              block["one_pair_model"] else "the model's neighbouring teeth share the load")
-    return [
+    deviation = ([] if block["deviation_factor"] is None else [
+        "the deviations' own factor (largest load per unit length over the aligned "
+        f"face's, against ISO's K_Hbeta): {min(block['deviation_factor']):.3f}-"
+        f"{block['largest_deviation_factor']:.3f} along the path"])
+    return deviation + [
         f"helix {block['helix_angle_deg']:g} deg (base {block['base_helix_angle_deg']:.3f}"
         f" deg), transverse module {block['transverse_module_mm']:.4f} mm, alpha_t "
         f"{block['transverse_pressure_angle_deg']:.4f} deg; eps_alpha "
         f"{block['transverse_contact_ratio']:.3f}, eps_beta {block['overlap_ratio']:.3f} "
         f"({pairs})",
-        "contact lines carrying load: "
-        f"{min(block['contact_line_length_mm']):.2f}-{max(block['contact_line_length_mm']):.2f}"
-        " mm along the path; " + ("their mean over a base pitch not covered by the pass"
+        _lines_line(block, mean, iso),
+    ]
+
+
+def _lines_line(block: dict, mean: float | None, iso: float) -> str:
+    lengths = block["contact_line_length_mm"]
+    if lengths is None:
+        return ("contact lines: not resolved with neighbouring teeth in the model (a "
+                "section's load is all its pairs' load per unit face width)")
+    return ("contact lines carrying load: " f"{min(lengths):.2f}-{max(lengths):.2f} mm "
+            "along the path; " + ("their mean over a base pitch not covered by the pass"
                                   if mean is None else
                                   f"mean over a base pitch {mean:.3f} mm, ISO 6336's "
                                   f"b eps_alpha / cos(beta_b) {iso:.3f} mm "
-                                  f"({100.0 * (mean / iso - 1.0):+.2f} %)"),
-    ]
+                                  f"({100.0 * (mean / iso - 1.0):+.2f} %)"))
 
 
 def _run_in_lines(block: dict) -> list[str]:
