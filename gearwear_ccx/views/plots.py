@@ -504,7 +504,12 @@ def plot_face(out_dir: Path, geo: PairGeometry, summary, title: str) -> Path:
     top.set_ylabel("load per unit length / (N/mm)")
     top.set_title(title, fontsize=10)
     top.legend(fontsize=7)
-    low.plot(summary.g_mm, summary.face_load_factor, "o-", ms=3, label="sections (FE)")
+    low.plot(summary.g_mm, summary.face_load_factor, "o-", ms=3,
+             label="sections (FE): largest load per unit length over the mean")
+    deviation = (summary.helix or {}).get("deviation_factor")
+    if deviation is not None:  # a helical pair's: over the aligned face's largest
+        low.plot(summary.g_mm, deviation, "^-", ms=3,
+                 label="the deviations' own: largest over the aligned face's largest")
     formula = np.asarray(summary.formula_with_model_stiffness, dtype=float)
     if np.isfinite(formula).any():
         low.plot(summary.g_mm, formula, "s--", ms=3,
