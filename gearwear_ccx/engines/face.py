@@ -56,16 +56,22 @@ class FacePoints:
     gap_mm: np.ndarray
 
 
+def face_gap_mm(case: Case, z_mm: np.ndarray) -> np.ndarray:
+    """The initial gap along the line of action at z (from the face's middle): the
+    misalignment rising linearly from one face end (0) to the other (f_ma), both gears'
+    crowning as parabolas from the middle."""
+    b, face = case.face_width_mm, case.face
+    crowning = face.pinion_crowning_mm + face.gear_crowning_mm
+    return face.misalignment_mm * (z_mm / b + 0.5) + crowning * (2.0 * z_mm / b) ** 2
+
+
 def face_points(case: Case) -> FacePoints:
-    """The case's points across the face: misalignment rising linearly from one face
-    end (0) to the other (f_ma), both gears' crowning as parabolas from the middle."""
-    b, n, face = case.face_width_mm, case.mesh.face_points, case.face
+    """The case's points across the face, their trapezoidal weights and gaps."""
+    b, n = case.face_width_mm, case.mesh.face_points
     z = np.linspace(-0.5 * b, 0.5 * b, n)
     weight = np.full(n, b / (n - 1))
     weight[[0, -1]] *= 0.5
-    crowning = face.pinion_crowning_mm + face.gear_crowning_mm
-    gap = face.misalignment_mm * (z / b + 0.5) + crowning * (2.0 * z / b) ** 2
-    return FacePoints(z, weight, gap)
+    return FacePoints(z, weight, face_gap_mm(case, z))
 
 
 @dataclass(frozen=True)
@@ -254,6 +260,6 @@ def secant_stiffness(result: FacePosition, case: Case, base_radius_mm: float) ->
     return mean / base_radius_mm / approach_um if approach_um > 0.0 else math.nan
 
 
-__all__ = ["FacePoints", "FacePosition", "TorqueCurve", "extended_curve", "face_pass",
-           "face_points", "face_table", "secant_stiffness", "share_rotation",
+__all__ = ["FacePoints", "FacePosition", "TorqueCurve", "extended_curve", "face_gap_mm",
+           "face_pass", "face_points", "face_table", "secant_stiffness", "share_rotation",
            "solve_face_position", "torque_curve"]
