@@ -158,6 +158,16 @@ def check_wear_law(out: Path) -> None:
     assert (out / "seed_wear_law.png").stat().st_size > 10_000
 
 
+def check_face_3d(out: Path) -> None:
+    (rec,) = _json(out / "face_3d.json").values()
+    (row,) = rec["positions"]
+    assert rec["layers"] == 5 and row["elements"] > 1000
+    assert abs(row["moment_over_torque"] - 1.0) < 1e-3  # the planes carry the torque
+    assert 0.0 < row["largest_difference_inside"] < 0.05
+    assert 0.0 < row["rotation_difference_of_elastic"] < 0.1  # the free ends: softer
+    assert (out / "face_3d_check.png").stat().st_size > 10_000
+
+
 def check_fine_mesh_cost(out: Path) -> None:
     data = _json(out / "fine_mesh_cost.json")
     (cond,) = data["condensation"]
@@ -183,6 +193,7 @@ SCRIPTS = [
     pytest.param("condensed_defaults", check_condensed_defaults, id="condensed_defaults"),
     pytest.param("condensed_vs_positions", check_condensed_vs_positions,
                  id="condensed_vs_positions"),
+    pytest.param("face_3d", check_face_3d, id="face_3d"),
     pytest.param("fine_mesh_cost", check_fine_mesh_cost, marks=SLOW, id="fine_mesh_cost"),
     pytest.param("hard_cases", check_hard_cases, id="hard_cases"),
     pytest.param("life", check_life, id="life"),

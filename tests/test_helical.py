@@ -75,6 +75,25 @@ def test_transverse_section_by_hand():
         load_case(SEED).pair)
 
 
+def test_tooth_loss_degree_with_the_helix():
+    """Ohlendorf's H_V for the seed made helical at 15 degrees: pi (u + 1) / (z1 u
+    cos(beta_b)) (1 - eps_alpha + eps_1^2 + eps_2^2) with the transverse ratios (eps_1 =
+    eps_2 = eps_alpha / 2 for the symmetric pair; 0.12372 with eps_alpha 1.6125), the
+    spur pair's value unchanged."""
+    from gearwear_ccx.gear.geometry import tooth_loss_degree
+
+    _, geo = _helical(15.0)
+    eps = geo.contact_ratio
+    by_hand = (math.pi * 2.0 / (36.0 * math.cos(geo.base_helix_angle_rad))
+               * (1.0 - eps + 2.0 * (0.5 * eps) ** 2))
+    assert tooth_loss_degree(geo) == pytest.approx(by_hand, rel=1e-9)
+    assert tooth_loss_degree(geo) == pytest.approx(0.12372, abs=5e-5)
+    spur = pair_geometry(load_case(SEED).pair)
+    e = spur.contact_ratio
+    assert tooth_loss_degree(spur) == pytest.approx(math.pi * 2.0 / 36.0 * (
+        1.0 - e + 2.0 * (0.5 * e) ** 2), rel=1e-12)
+
+
 @pytest.mark.parametrize("beta_deg", [8.0, 15.0, 30.0])
 def test_contact_lines_average_iso(beta_deg):
     """The contact lines of the one-tooth-pair model (every pair whose path A..E covers a
@@ -204,6 +223,9 @@ def test_gearwear_face_on_a_helical_case(tmp_path):
         block["iso_mean_contact_line_length_mm"], rel=0.01)
     summary = json.loads((tmp_path / "out" / "face.json").read_text())
     assert 1.0 < block["largest_deviation_factor"] < summary["largest"]
+    assert block["vdi_life_cycles"] == pytest.approx(
+        0.25 / block["vdi_mean_wear_mm_per_cycle"], rel=1e-12)
+    assert "VDI 2736-2" in res.output
     import pandas as pd
 
     table = pd.read_csv(tmp_path / "out" / "face.csv")

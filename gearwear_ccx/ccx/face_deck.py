@@ -19,7 +19,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from .. import __version__
+from ..common.version import __version__
 from ..inputs.case import Material
 from ..model.mesh import GearMesh
 from .deck import _element_line, _id_lines, _material_name, template_environment

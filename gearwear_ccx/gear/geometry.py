@@ -227,10 +227,13 @@ class PairGeometry:
 
 
 def tooth_loss_degree(geo: PairGeometry) -> float:
-    """Ohlendorf's H_V for a spur gear (cos beta_b = 1); a property of the pair."""
+    """Ohlendorf's H_V, a property of the pair: pi (u + 1) / (z1 u cos(beta_b))
+    (1 - eps_alpha + eps_1^2 + eps_2^2) with the transverse contact ratios (a helical
+    pair's normal force is F_bt / cos(beta_b) at the same sliding speed; spur: cos = 1)."""
     u = geo.gear.teeth / geo.pinion.teeth
     e1, e2 = geo.approach_ratio, geo.recess_ratio
-    return math.pi * (u + 1.0) / (geo.pinion.teeth * u) * (
+    helix = math.cos(geo.base_helix_angle_rad)
+    return math.pi * (u + 1.0) / (geo.pinion.teeth * u * helix) * (
         1.0 - geo.contact_ratio + e1**2 + e2**2)
 
 

@@ -36,14 +36,16 @@ from ..engines.face import (
 from ..engines.fields import Flanks
 from ..engines.helical import contact_line_length_mm, curve_grid, face_on_grid
 from ..engines.seam import PassSettings
+from ..gear.geometry import tooth_loss_degree
 from ..inputs.case import Case, FaceSpec
 from ..model.positions import pass_positions
 from ..run.wear_loop import RunOptions
 from ..standards.iso6336 import FACE_STIFFNESS_RATIO, face_load_factor, iso_stiffness
+from ..standards.vdi2736 import flank_length_mm
 from ..views.plots import plot_face, plot_face_life
 from ..wear.scene import build_scene
 from .face_life import check_run_in, face_run_in, run_in_summary
-from .life import plan_life, run_life, wear_limit
+from .life import DEFAULT_LIMIT_MODULES, plan_life, run_life, wear_limit
 
 
 @dataclass(frozen=True)
@@ -136,7 +138,23 @@ def _helix_block(case: Case, geo, results: list[FacePosition], points: FacePoint
         "one_pair_model": one_pair,
         "deviation_factor": deviation,
         "largest_deviation_factor": None if deviation is None else max(deviation),
+        **_vdi_block(case, geo),
     }
+
+
+def _vdi_block(case: Case, geo) -> dict:
+    """VDI 2736-2's mean wear of the pinion per load cycle for the helical pair (H_V with
+    the helix, the transverse flank length) and its life to 0.1 normal module; None with
+    a wear law other than a constant k_w."""
+    if not case.wear.law.is_constant:
+        return {"vdi_mean_wear_mm_per_cycle": None, "vdi_life_cycles": None}
+    rate = (case.torque_Nmm * 2.0 * math.pi * tooth_loss_degree(geo)
+            * case.pinion_material.wear_coefficient_mm3_per_Nmm
+            / (case.face_width_mm * geo.pinion.teeth * flank_length_mm(geo)))
+    return {"vdi_tooth_loss_degree": tooth_loss_degree(geo),
+            "vdi_mean_wear_mm_per_cycle": rate,
+            "vdi_wear_limit_mm": DEFAULT_LIMIT_MODULES * geo.normal_module_mm,
+            "vdi_life_cycles": DEFAULT_LIMIT_MODULES * geo.normal_module_mm / rate}
 
 
 def _helical_results(scene, model, bodies, positions, points: FacePoints,
@@ -238,7 +256,11 @@ def _helix_lines(block: dict) -> list[str]:
         "the deviations' own factor (largest load per unit length over the aligned "
         f"face's, against ISO's K_Hbeta): {min(block['deviation_factor']):.3f}-"
         f"{block['largest_deviation_factor']:.3f} along the path"])
-    return deviation + [
+    vdi = ([] if block["vdi_life_cycles"] is None else [
+        f"VDI 2736-2 (H_V {block['vdi_tooth_loss_degree']:.5f} with the helix): mean wear "
+        f"{block['vdi_mean_wear_mm_per_cycle']:.4g} mm per load cycle, life to "
+        f"{block['vdi_wear_limit_mm']:g} mm {block['vdi_life_cycles']:,.0f} load cycles"])
+    return deviation + vdi + [
         f"helix {block['helix_angle_deg']:g} deg (base {block['base_helix_angle_deg']:.3f}"
         f" deg), transverse module {block['transverse_module_mm']:.4f} mm, alpha_t "
         f"{block['transverse_pressure_angle_deg']:.4f} deg; eps_alpha "
