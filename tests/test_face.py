@@ -190,6 +190,7 @@ def test_gearwear_face_writes_its_table_and_the_wear_run_refuses(tmp_path):
         lambda s: s.max() / np.trapezoid(s, dx=1.0) * (len(s) - 1))
     assert np.allclose(k.to_numpy(), summary["face_load_factor"], rtol=1e-6)
     assert (tmp_path / "face" / "face.png").is_file()
+    assert (tmp_path / "face" / "face_maps.png").stat().st_size > 10_000
     run = _gearwear("run", case, "--out", tmp_path / "run")
     assert run.returncode == 2
     assert "misalignment_um" in run.stderr and "gearwear face" in run.stderr
@@ -265,7 +266,11 @@ def test_gearwear_face_run_in_over_the_even_life(tmp_path):
     history = pd.read_csv(tmp_path / "face" / "life" / "history.csv")
     table = pd.read_csv(tmp_path / "face" / "face_life.csv")
     assert len(table) == len(history)
-    print({k: v for k, v in block.items()})
+    print({k: v for k, v in block.items() if k != "wear_map_end_mm"})
+    worn = np.asarray(block["wear_map_end_mm"])  # (positions, points): the loaded end
+    assert worn.shape == (len(json.loads((tmp_path / "face" / "face.json").read_text())[
+        "g_mm"]), 41)
+    assert worn[:, 0].max() > worn[:, -1].max() > 0.0  # no gap at z = -b/2: the loaded end
     assert block["face_load_factor_mean_last"] < block["face_load_factor_mean_first"]
     assert block["wear_ratio_max_end"] > 1.0 and block["wear_ratio_mean_end"] > 1.0
     assert block["life_cycles_max_face"] < block["life_cycles_max_mean_load"]

@@ -42,7 +42,7 @@ from ..model.positions import pass_positions
 from ..run.wear_loop import RunOptions
 from ..standards.iso6336 import FACE_STIFFNESS_RATIO, face_load_factor, iso_stiffness
 from ..standards.vdi2736 import flank_length_mm
-from ..views.plots import plot_face, plot_face_life
+from ..views.plots import plot_face, plot_face_life, plot_flank_maps
 from ..wear.scene import build_scene
 from .face_life import check_run_in, face_run_in, run_in_summary
 from .life import DEFAULT_LIMIT_MODULES, plan_life, run_life, wear_limit
@@ -157,6 +157,32 @@ def _vdi_block(case: Case, geo) -> dict:
             "vdi_life_cycles": DEFAULT_LIMIT_MODULES * geo.normal_module_mm / rate}
 
 
+def pressure_map(results: list[FacePosition], points: FacePoints,
+                 g_mm: np.ndarray) -> np.ndarray:
+    """(len(g_mm), points) the largest contact pressure over the pass at each flank
+    point: each contact's at the grid g nearest its own g on the path."""
+    out = np.zeros((len(g_mm), len(points.z_mm)))
+    for r in results:
+        at = np.arange(len(points.z_mm)) if r.point_index is None else r.point_index
+        g = np.full(len(at), r.g_mm) if r.contact_g_mm is None else r.contact_g_mm
+        row = np.argmin(np.abs(g[:, None] - g_mm[None, :]), axis=1)
+        np.maximum.at(out, (row, at), r.p_max_MPa)
+    return out
+
+
+def _maps(out_dir: Path, case: Case, results, points: FacePoints, positions,
+          summary: FaceSummary) -> None:
+    """face_maps.png: the unworn largest pressure over the flank; with --run-in also
+    each section's wear at the end of the even face's life."""
+    g = np.array([p.g_mm for p in positions])
+    maps = [("largest contact pressure, unworn", "MPa", pressure_map(results, points, g))]
+    run_in = summary.run_in
+    if run_in is not None and run_in.get("wear_map_end_mm") is not None:
+        maps.append(("wear at the end of the run-in", "mm",
+                     np.asarray(run_in["wear_map_end_mm"])))
+    plot_flank_maps(out_dir, g, points.z_mm, maps, f"{case.name}: over the pinion flank")
+
+
 def _helical_results(scene, model, bodies, positions, points: FacePoints,
                      report: Reporter) -> tuple[list[FacePosition], list | None]:
     """A helical pair's face on the pass's curves, and (with misalignment or crowning)
@@ -172,7 +198,8 @@ def _helical_results(scene, model, bodies, positions, points: FacePoints,
 
 def run_face(case: Case, out_dir: Path, ccx: CcxInfo, report: Reporter | None = None,
              run_in: RunOptions | None = None) -> FaceSummary:
-    """The face analysis of ``case`` into ``out_dir`` (face.csv, face.json, face.png);
+    """The face analysis of ``case`` into ``out_dir`` (face.csv, face.json, face.png,
+    face_maps.png);
     with ``run_in`` (the life's options) also the run-in over the even face's life to 0.1
     module in ``out_dir/life`` (face_life.csv, face_life.png, face.json's run_in)."""
     t0 = time.perf_counter()
@@ -201,6 +228,7 @@ def run_face(case: Case, out_dir: Path, ccx: CcxInfo, report: Reporter | None = 
                                                   out_dir, ccx, report, run_in))
     (out_dir / "face.json").write_text(json.dumps(asdict(summary), indent=2))
     plot_face(out_dir, scene.geo, summary, f"{case.name}: load across the face")
+    _maps(out_dir, case, results, points, positions, summary)
     return summary
 
 
@@ -215,7 +243,8 @@ def _run_in(case: Case, geo, results: list[FacePosition], points: FacePoints,
     run_in = face_run_in(results, points, out_dir / "life", geo.pinion.base_radius_mm)
     run_in.table().to_csv(out_dir / "face_life.csv", index=False, float_format="%.9g")
     plot_face_life(out_dir, run_in, limit, f"{case.name}: run-in across the face")
-    return run_in_summary(run_in, limit)
+    return {**run_in_summary(run_in, limit),
+            "wear_map_end_mm": run_in.wear_map_end_mm.tolist()}
 
 
 def face_lines(summary: FaceSummary) -> list[str]:

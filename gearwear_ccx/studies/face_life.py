@@ -51,9 +51,12 @@ class FaceRunIn:
     max_wear_face_mm: np.ndarray
     mean_wear_mean_load_mm: np.ndarray
     mean_wear_worst_section_mm: np.ndarray
+    # (positions, points): each section's wear at each position's contact at the end
+    wear_map_end_mm: np.ndarray | None = None
 
     def table(self) -> pd.DataFrame:
-        return pd.DataFrame({k: getattr(self, k) for k in self.__dataclass_fields__})
+        return pd.DataFrame({k: getattr(self, k) for k in self.__dataclass_fields__
+                             if k != "wear_map_end_mm"})
 
 
 def check_run_in(case: Case) -> None:
@@ -155,7 +158,8 @@ def face_run_in(unworn: list[FacePosition], points: FacePoints, life_dir: Path,
         face_mean.append(float(sections.mean(axis=0).max()))
     factors = np.asarray(factors)
     return FaceRunIn(cycles, factors[:, 0], factors[:, 1], wear.max(axis=1),
-                     np.asarray(face_max), wear.mean(axis=1), np.asarray(face_mean))
+                     np.asarray(face_max), wear.mean(axis=1), np.asarray(face_mean),
+                     wear[-1][:, None] + wear_gap)
 
 
 def run_in_summary(run_in: FaceRunIn, limit_mm: float) -> dict:

@@ -527,6 +527,23 @@ def plot_face(out_dir: Path, geo: PairGeometry, summary, title: str) -> Path:
     return _save(fig, out_dir / "face.png")
 
 
+def plot_flank_maps(out_dir: Path, g_mm: np.ndarray, z_mm: np.ndarray,
+                    maps: list[tuple[str, str, np.ndarray]], title: str) -> Path:
+    """face_maps.png: maps over the pinion flank, the path's g (the profile) against z
+    across the face, one panel per (label, unit, (g, z) array)."""
+    fig, axes = plt.subplots(1, len(maps), figsize=(5.2 * len(maps), 4.2), squeeze=False)
+    for ax, (label, unit, values) in zip(axes[0], maps, strict=True):
+        top = float(np.percentile(values, 98.0))  # a tip corner's spike above the scale
+        mesh = ax.pcolormesh(z_mm, g_mm, values, shading="nearest", cmap="viridis",
+                             vmax=top if top > 0.0 else None)
+        fig.colorbar(mesh, ax=ax, label=f"{label} / {unit}", extend="max")
+        ax.set_xlabel("z across the face / mm")
+        ax.set_ylabel("g on the path (pinion profile) / mm")
+        ax.set_title(label, fontsize=9)
+    fig.suptitle(title, fontsize=10)
+    return _save(fig, Path(out_dir) / "face_maps.png")
+
+
 def plot_face_life(out_dir: Path, run_in, limit_mm: float, title: str) -> Path:
     """face_life.png: K_Hbeta against load cycles as the wear evens the face, and the
     largest wear on the path by the mean load and over the face's sections."""
