@@ -101,23 +101,8 @@ def test_the_study_scales_the_element_sizes_and_halves_the_step(tmp_path):
         [0.045, 0.045, 0.045 * REFINEMENT_RATIO, 0.045 * REFINEMENT_RATIO ** 2])
     assert runs[1].folder == str(tmp_path)
     assert Path(runs[3].folder).parent == tmp_path / "convergence"
-    # the smoothing's reach held at the case's contact size on every mesh
-    assert {r.case["wear"]["smoothing_length_mm"] for r in runs} == {0.045}
-    assert "wear" not in data
-    given = study_runs({**data, "wear": {"smoothing_length_mm": 0.03}}, "case", tmp_path,
-                       auto, 0.045, 1.0)
-    assert {r.case["wear"]["smoothing_length_mm"] for r in given} == {0.03}
-
-
-def test_the_held_reach_leaves_the_case_mesh_alone():
-    """At the case's own spacing the held reach is the case's passes at weight 1/2
-    exactly (its life unchanged bit for bit); on the coarser meshes one weaker pass."""
-    from gearwear_ccx.wear.archard import reach_passes
-
-    for passes in (1, 2, 3, 5):
-        assert reach_passes(passes, 0.045, 0.045) == (passes, 0.5)
-    count, weight = reach_passes(1, 0.045, 0.045 * REFINEMENT_RATIO)
-    assert count == 1 and weight == pytest.approx(0.5 / REFINEMENT_RATIO ** 2)
+    # the smoothing as the case sets it: nothing added to the coarser meshes
+    assert all("wear" not in r.case for r in runs)
 
 
 @pytest.mark.ccx

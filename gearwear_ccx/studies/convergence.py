@@ -168,26 +168,16 @@ def halved_step(opts: RunOptions) -> RunOptions:
     return replace(opts, cycle_increment=opts.cycle_increment // 2)
 
 
-def held_reach(data: dict[str, Any], contact_size_mm: float) -> dict[str, Any]:
-    """The case data with [wear] smoothing_length_mm at the case's contact size unless it
-    gives one: every mesh of the study then filters the wear over the same length
-    (wear/archard.reach_passes), so the lives differ by the mesh and not by the filter's
-    reach (one pass per mesh drifted the refined seed's lives by +0.9 %, docs/life.md);
-    the case's own life keeps its passes bit for bit."""
-    out = copy.deepcopy(data)
-    wear = out.setdefault("wear", {})
-    if isinstance(wear, dict):
-        wear.setdefault("smoothing_length_mm", contact_size_mm)
-    return out
-
-
 def study_runs(data: dict[str, Any], where: str, out_dir: Path, opts: RunOptions,
                contact_size_mm: float, global_size_mm: float) -> list[StudyRun]:
     """The case's life (in ``out_dir``), the two coarser meshes' and the halved step's
-    (under ``out_dir/convergence``), the longest first so that the last ends soonest;
-    the smoothing's reach held at the case's (:func:`held_reach`)."""
+    (under ``out_dir/convergence``), the longest first so that the last ends soonest.
+    The smoothing is as the case sets it on every mesh: one full pass per mesh by
+    default. Holding its reach at the case's instead gives the coarser meshes one weaker
+    pass, which leaves their node-to-node waves: measured on the seed, the three lives
+    then spread over 11.3 % (largest wear) and 3.7 % (flank mean) against 1.1 % and
+    0.14 % (docs/life.md)."""
     r = REFINEMENT_RATIO
-    data = held_reach(data, contact_size_mm)
     sub = out_dir / FOLDER
     runs = [StudyRun("step / 2", str(sub / "step_half"), copy.deepcopy(data), where,
                      halved_step(opts), contact_size_mm),
