@@ -259,7 +259,10 @@ def face_lines(summary: FaceSummary) -> list[str]:
     lines = [
         f"face {summary.face_width_mm:g} mm, {summary.points} points; misalignment "
         f"{summary.misalignment_um:g} um, crowning {summary.crowning_um:g} um (both gears)",
-        f"K_Hbeta (largest load per unit length over the mean) {summary.largest:.3f} at "
+        ("largest load per unit length over the mean along the contact lines (not ISO's "
+         "K_Hbeta for a helical pair: see the deviations' factor) " if summary.helix else
+         "K_Hbeta (largest load per unit length over the mean) ")
+        + f"{summary.largest:.3f} at "
         f"g = {summary.largest_at_g_mm:.3f} mm; along the path "
         f"{min(summary.face_load_factor):.3f}-{summary.largest:.3f}",
         f"ISO 6336-1 K_Hbeta: {iso}",
