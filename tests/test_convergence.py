@@ -165,3 +165,16 @@ def test_the_spread_is_the_error_bar_of_lives_that_are_not_monotone():
     assert g.spread == pytest.approx((5_233_802 - 5_177_181) / 5_233_802)
     assert grid_convergence((1.0, 1.3, 1.69), (100.0, 101.0, 102.5)).spread == \
         pytest.approx(0.025)
+
+
+def test_a_monotone_triple_outside_the_asymptotic_range_takes_the_larger_factor():
+    """POM/PA66's flank-mean life, measured with --converge (2026-12-22): 4,624,670 /
+    4,624,438 / 4,601,439 load cycles on 0.018 / 0.0234 / 0.03042 mm, monotone with an
+    observed order of 17.5, far outside 0.5-3: F_s = 3, not asymptotic, Richardson's
+    value 4,624,672 and a GCI that rounds to 0.00 %."""
+    g = grid_convergence((0.018, 0.0234, 0.03042), (4_624_670, 4_624_438, 4_601_439))
+    assert g.kind == "monotone" and not g.asymptotic
+    assert g.order == pytest.approx(17.52, abs=0.01)
+    assert g.safety_factor == 3.0
+    assert g.extrapolated == pytest.approx(4_624_672, abs=1.0)
+    assert 0.0 < g.gci < 5e-5
