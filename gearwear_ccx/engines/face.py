@@ -23,6 +23,7 @@ from __future__ import annotations
 import math
 import time
 from dataclasses import dataclass
+from functools import cached_property
 
 import numpy as np
 import pandas as pd
@@ -83,19 +84,28 @@ class TorqueCurve:
     torque_Nmm_per_mm: np.ndarray  # 0 first
     p_max_MPa: np.ndarray
 
+    @cached_property
+    def _torque_spline(self) -> PchipInterpolator:
+        # built once per curve: the shared rotation's root search evaluates it thousands
+        # of times (building it on every call was 3/4 of a light-load helical face)
+        return PchipInterpolator(self.angle_rad, self.torque_Nmm_per_mm, extrapolate=False)
+
+    @cached_property
+    def _peak_spline(self) -> PchipInterpolator:
+        return PchipInterpolator(self.torque_Nmm_per_mm, self.p_max_MPa)
+
     def torque_at(self, angle_rad: np.ndarray) -> np.ndarray:
         """Torque per mm at rotations (0 below closing, the last slope beyond the last)."""
         a, t = self.angle_rad, self.torque_Nmm_per_mm
         x = np.asarray(angle_rad, dtype=float)
-        inside = PchipInterpolator(a, t, extrapolate=False)(np.clip(x, a[0], a[-1]))
+        inside = self._torque_spline(np.clip(x, a[0], a[-1]))
         slope = (t[-1] - t[-2]) / (a[-1] - a[-2])
         out = np.where(x > a[-1], t[-1] + slope * (x - a[-1]), inside)
         return np.where(x <= a[0], 0.0, out)
 
     def p_max_at(self, torque: np.ndarray) -> np.ndarray:
         """The largest contact pressure at a torque per mm (interpolated in the torque)."""
-        return PchipInterpolator(self.torque_Nmm_per_mm, self.p_max_MPa)(
-            np.clip(torque, 0.0, self.torque_Nmm_per_mm[-1]))
+        return self._peak_spline(np.clip(torque, 0.0, self.torque_Nmm_per_mm[-1]))
 
 
 def _solve_at(scene: Scene, bodies: CondensedBodies, pos: Position, closing: float,
