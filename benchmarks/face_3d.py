@@ -6,6 +6,7 @@ friction only in their normal load):
 - aligned: the seed at C, the 3D body with z held everywhere (the sections' own plane
   strain: the deck's check) and free (what the free face ends add);
 - misaligned: the seed misaligned by 20 um at the positions nearest B, C and D;
+- crowned: misaligned by 20 um with 20 um of lead crowning on the pinion, near C;
 - helical: the seed made helical (15 degrees) with three teeth on each gear (the 3D sector
   needs the neighbouring pairs the contact lines run onto), near C and B.
 Per position: the load per unit length at each node plane, 3D and sections, their
@@ -50,11 +51,12 @@ THREADS = os.cpu_count() or 1
 
 
 def _seed(helix_deg: float = 0.0, misalignment_mm: float = 0.0, three_teeth: bool = False,
-          coarse: bool = False):
+          coarse: bool = False, crowning_mm: float = 0.0):
     name = "seed_pom_steel_3_teeth.toml" if three_teeth else "seed_pom_steel_frictionless.toml"
     case = load_case(CASES / name)
     case = replace(case, pair=replace(case.pair, helix_angle_deg=helix_deg),
-                   face=FaceSpec(misalignment_mm=misalignment_mm),
+                   face=FaceSpec(misalignment_mm=misalignment_mm,
+                                 pinion_crowning_mm=crowning_mm),
                    wear=replace(case.wear, friction_coefficient=0.0))
     if coarse:
         case = replace(case, mesh=replace(case.mesh, contact_size_mm=0.1, global_size_mm=1.5))
@@ -65,6 +67,8 @@ def _seed(helix_deg: float = 0.0, misalignment_mm: float = 0.0, three_teeth: boo
 ITEMS = {
     "aligned": (lambda coarse: _seed(coarse=coarse), "C", (True, False)),
     "misaligned": (lambda coarse: _seed(misalignment_mm=0.02, coarse=coarse), "BCD", (False,)),
+    "crowned": (lambda coarse: _seed(misalignment_mm=0.02, crowning_mm=0.02, coarse=coarse),
+                "C", (False,)),
     "helical": (lambda coarse: _seed(helix_deg=15.0, three_teeth=True, coarse=coarse), "CB",
                 (False,)),
 }
