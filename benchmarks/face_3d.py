@@ -106,8 +106,8 @@ def _compare(res, section, points, closing: float) -> dict:
 def _section_load(section, points) -> np.ndarray:
     """Per point across the face: the sections' load (a helical pair's summed over the
     pairs at that point, the load per unit face width a 3D plane carries)."""
-    at = np.arange(len(points.z_mm)) if section.point_index is None else section.point_index
-    return np.bincount(at, section.load_N_per_mm, minlength=len(points.z_mm))
+    return np.bincount(section.contact_points(points), section.load_N_per_mm,
+                       minlength=len(points.z_mm))
 
 
 def run_item(name: str, spec, layers: int, out: Path, coarse: bool) -> dict:

@@ -191,10 +191,18 @@ class FacePosition:
     pair: np.ndarray | None = None
     contact_g_mm: np.ndarray | None = None
 
+    def contact_points(self, points: FacePoints) -> np.ndarray:
+        """Each contact's point across the face (its index into ``points``)."""
+        return np.arange(len(points.z_mm)) if self.point_index is None else self.point_index
+
+    def contact_g(self) -> np.ndarray:
+        """Each contact's g on its pair's path (a spur pair's: the position's)."""
+        return (np.full(len(self.load_N_per_mm), self.g_mm) if self.contact_g_mm is None
+                else self.contact_g_mm)
+
     def weights(self, points: FacePoints) -> np.ndarray:
         """Each contact's width across the face (mm)."""
-        return points.weight_mm if self.point_index is None else \
-            points.weight_mm[self.point_index]
+        return points.weight_mm[self.contact_points(points)]
 
     def face_load_factor(self, points: FacePoints) -> float:
         """K_Hbeta: the largest load per unit length over the contacts' mean."""
@@ -251,11 +259,10 @@ def face_table(results: list[FacePosition], points: FacePoints) -> pd.DataFrame:
     face; a helical pair's also per tooth pair, with its g on that pair's path)."""
     rows = []
     for r in results:
-        at = np.arange(len(points.z_mm)) if r.point_index is None else r.point_index
+        at = r.contact_points(points)
         rows.append(pd.DataFrame({
             "g_mm": r.g_mm, "z_mm": points.z_mm[at], "gap_um": 1e3 * points.gap_mm[at],
-            "pair": 0 if r.pair is None else r.pair,
-            "contact_g_mm": r.g_mm if r.contact_g_mm is None else r.contact_g_mm,
+            "pair": 0 if r.pair is None else r.pair, "contact_g_mm": r.contact_g(),
             "load_N_per_mm": r.load_N_per_mm, "p_max_MPa": r.p_max_MPa}))
     return pd.concat(rows, ignore_index=True)
 

@@ -33,6 +33,7 @@ from scipy.optimize import brentq
 
 from ..common.progress import Reporter
 from ..gear.geometry import PairGeometry
+from ..inputs.case import Case
 from ..model.positions import (
     Position,
     friction_load_factor,
@@ -173,6 +174,12 @@ def _short_curves(grid: CurveGrid, terms: Terms, theta: float) -> dict[int, floa
     return short
 
 
+def one_pair_model(case: Case) -> bool:
+    """Whether the case's model holds one tooth pair (the seed's set-up), whose curves
+    are summed over the pairs touching; else its neighbouring teeth share the load."""
+    return max(case.mesh.pinion_teeth, case.mesh.gear_teeth) == 1
+
+
 @dataclass(frozen=True)
 class HelicalSetting:
     """What the helical pass needs besides the scene: the sections, the curves' span
@@ -246,7 +253,7 @@ def face_on_grid(scene: Scene, bodies: CondensedBodies, grid: CurveGrid,
     pass's curves (extended in place where a section needs more torque)."""
     case = scene.case
     setting = HelicalSetting(points, (positions[0].g_mm, positions[-1].g_mm),
-                             max(case.mesh.pinion_teeth, case.mesh.gear_teeth) == 1)
+                             one_pair_model(case))
     elastic = initial_angle_guess(case, scene.geo)
     out = [solve_helical_position(scene, bodies, grid, pos.g_mm, setting, elastic, label)
            for pos in positions]
@@ -267,7 +274,7 @@ def contact_line_length_mm(result: FacePosition, points: FacePoints, geo: PairGe
                            loaded_only: bool) -> float:
     """The contact lines' length in the plane of action (each section's width over
     cos(beta_b)): all of them, or those carrying load."""
-    weight = points.weight_mm[result.point_index]
+    weight = result.weights(points)
     if loaded_only:
         mean = float(weight @ result.load_N_per_mm) / float(weight.sum())
         weight = weight[result.load_N_per_mm > UNLOADED_SHARE * mean]
@@ -275,5 +282,5 @@ def contact_line_length_mm(result: FacePosition, points: FacePoints, geo: PairGe
 
 
 __all__ = ["Contacts", "CurveGrid", "HelicalSetting", "contact_line_length_mm",
-           "contacts_at", "curve_grid", "face_on_grid", "helical_pass", "shared_rotation",
-           "solve_helical_position"]
+           "contacts_at", "curve_grid", "face_on_grid", "helical_pass", "one_pair_model",
+           "shared_rotation", "solve_helical_position"]

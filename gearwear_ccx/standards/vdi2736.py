@@ -145,6 +145,14 @@ def flank_length_mm(geo: PairGeometry, body: str = "pinion") -> float:
     return float(flank_arc_length_mm(geo, top, body))
 
 
+def mean_wear_mm(torque_Nmm: float, cycles: float, tooth_loss_degree: float,
+                 wear_coefficient_mm3_per_Nmm: float, face_width_mm: float, teeth: int,
+                 flank_length_mm: float) -> float:
+    """VDI 2736-2's mean wear of one body: T 2 pi N_L H_V k_w / (b z l_Fl)."""
+    return (torque_Nmm * 2.0 * math.pi * cycles * tooth_loss_degree
+            * wear_coefficient_mm3_per_Nmm / (face_width_mm * teeth * flank_length_mm))
+
+
 def vdi_wear(case: Case, n_points: int = 201, geo: PairGeometry | None = None,
              body: str = "pinion", depth_law: bool = True) -> VdiResult:
     """Local and mean wear of the pinion's (or the gear's) flank over the case's cycles.
@@ -188,7 +196,7 @@ def vdi_wear(case: Case, n_points: int = 201, geo: PairGeometry | None = None,
     })
     hv = tooth_loss_degree(geo)
     lfl = flank_length_mm(geo, body)
-    wm = torque_Nmm * 2.0 * math.pi * cycles * hv * kw / (b * teeth * lfl)
+    wm = mean_wear_mm(torque_Nmm, cycles, hv, kw, b, teeth, lfl)
     result = VdiResult(normal_force_N=fn, face_width_mm=b, cycles=cycles,
                        wear_coefficient_mm3_per_Nmm=kw, tooth_loss_degree=hv,
                        flank_length_mm=lfl, mean_wear_mm=wm, profile=profile, body=body)

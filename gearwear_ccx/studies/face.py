@@ -34,18 +34,23 @@ from ..engines.face import (
     secant_stiffness,
 )
 from ..engines.fields import Flanks
-from ..engines.helical import contact_line_length_mm, curve_grid, face_on_grid
+from ..engines.helical import (
+    contact_line_length_mm,
+    curve_grid,
+    face_on_grid,
+    one_pair_model,
+)
 from ..engines.seam import PassSettings
 from ..gear.geometry import tooth_loss_degree
 from ..inputs.case import Case, FaceSpec
 from ..model.positions import pass_positions
 from ..run.wear_loop import RunOptions
 from ..standards.iso6336 import FACE_STIFFNESS_RATIO, face_load_factor, iso_stiffness
-from ..standards.vdi2736 import flank_length_mm
+from ..standards.vdi2736 import flank_length_mm, mean_wear_mm
 from ..views.plots import plot_face, plot_face_life, plot_flank_maps
 from ..wear.scene import build_scene
 from .face_life import check_run_in, face_run_in, run_in_summary
-from .life import DEFAULT_LIMIT_MODULES, plan_life, run_life, wear_limit
+from .life import plan_life, run_life, wear_limit
 
 
 @dataclass(frozen=True)
@@ -112,16 +117,10 @@ def _helix_block(case: Case, geo, results: list[FacePosition], points: FacePoint
     deviation = (None if aligned is None else
                  [float(r.load_N_per_mm.max() / a.load_N_per_mm.max())
                   for r, a in zip(results, aligned, strict=True)])
-    one_pair = max(case.mesh.pinion_teeth, case.mesh.gear_teeth) == 1
-    g = np.array([r.g_mm for r in results])
-    loaded = np.array([contact_line_length_mm(r, points, geo, True) for r in results])
-    geometric = np.array([contact_line_length_mm(r, points, geo, False) for r in results])
-    pb, centre = geo.pinion.base_pitch_mm, geo.line_of_action.g_C_mm
-    window = np.linspace(centre - 0.5 * pb, centre + 0.5 * pb, 401)
-    inside = (window >= g[0]) & (window <= g[-1])
-    mean = float(np.mean(np.interp(window, g, loaded))) if inside.all() else None
-    if not one_pair:  # a section's curve holds all its pairs: the lines are not resolved
-        loaded, geometric, mean = None, None, None
+    one_pair = one_pair_model(case)
+    # with neighbouring teeth a section's curve holds all its pairs: no lines resolved
+    loaded, geometric, mean = _contact_lines(geo, results, points) if one_pair else (
+        None, None, None)
     cos_bb = math.cos(geo.base_helix_angle_rad)
     return {
         "helix_angle_deg": math.degrees(geo.helix_angle_rad),
@@ -131,8 +130,8 @@ def _helix_block(case: Case, geo, results: list[FacePosition], points: FacePoint
         "transverse_pressure_angle_deg": math.degrees(geo.pinion.pressure_angle_rad),
         "transverse_contact_ratio": geo.contact_ratio,
         "overlap_ratio": geo.overlap_ratio(case.face_width_mm),
-        "contact_line_length_mm": None if loaded is None else loaded.tolist(),
-        "geometric_contact_line_length_mm": None if geometric is None else geometric.tolist(),
+        "contact_line_length_mm": loaded,
+        "geometric_contact_line_length_mm": geometric,
         "mean_contact_line_length_mm": mean,
         "iso_mean_contact_line_length_mm": case.face_width_mm * geo.contact_ratio / cos_bb,
         "one_pair_model": one_pair,
@@ -142,19 +141,34 @@ def _helix_block(case: Case, geo, results: list[FacePosition], points: FacePoint
     }
 
 
+def _contact_lines(geo, results: list[FacePosition], points: FacePoints
+                   ) -> tuple[list[float], list[float], float | None]:
+    """Per position the length of the contact lines carrying load and of all of them,
+    and the loaded ones' mean over one base pitch around C (None where the pass does not
+    cover it)."""
+    g = np.array([r.g_mm for r in results])
+    loaded = np.array([contact_line_length_mm(r, points, geo, True) for r in results])
+    geometric = [contact_line_length_mm(r, points, geo, False) for r in results]
+    pb, centre = geo.pinion.base_pitch_mm, geo.line_of_action.g_C_mm
+    window = np.linspace(centre - 0.5 * pb, centre + 0.5 * pb, 401)
+    inside = (window >= g[0]) & (window <= g[-1])
+    mean = float(np.mean(np.interp(window, g, loaded))) if inside.all() else None
+    return loaded.tolist(), geometric, mean
+
+
 def _vdi_block(case: Case, geo) -> dict:
     """VDI 2736-2's mean wear of the pinion per load cycle for the helical pair (H_V with
     the helix, the transverse flank length) and its life to 0.1 normal module; None with
     a wear law other than a constant k_w."""
     if not case.wear.law.is_constant:
         return {"vdi_mean_wear_mm_per_cycle": None, "vdi_life_cycles": None}
-    rate = (case.torque_Nmm * 2.0 * math.pi * tooth_loss_degree(geo)
-            * case.pinion_material.wear_coefficient_mm3_per_Nmm
-            / (case.face_width_mm * geo.pinion.teeth * flank_length_mm(geo)))
-    return {"vdi_tooth_loss_degree": tooth_loss_degree(geo),
-            "vdi_mean_wear_mm_per_cycle": rate,
-            "vdi_wear_limit_mm": DEFAULT_LIMIT_MODULES * geo.normal_module_mm,
-            "vdi_life_cycles": DEFAULT_LIMIT_MODULES * geo.normal_module_mm / rate}
+    hv = tooth_loss_degree(geo)
+    rate = mean_wear_mm(case.torque_Nmm, 1.0, hv,
+                        case.pinion_material.wear_coefficient_mm3_per_Nmm,
+                        case.face_width_mm, geo.pinion.teeth, flank_length_mm(geo))
+    limit = wear_limit(case, None, None)  # 0.1 of the case's (normal) module
+    return {"vdi_tooth_loss_degree": hv, "vdi_mean_wear_mm_per_cycle": rate,
+            "vdi_wear_limit_mm": limit, "vdi_life_cycles": limit / rate}
 
 
 def pressure_map(results: list[FacePosition], points: FacePoints,
@@ -163,10 +177,8 @@ def pressure_map(results: list[FacePosition], points: FacePoints,
     point: each contact's at the grid g nearest its own g on the path."""
     out = np.zeros((len(g_mm), len(points.z_mm)))
     for r in results:
-        at = np.arange(len(points.z_mm)) if r.point_index is None else r.point_index
-        g = np.full(len(at), r.g_mm) if r.contact_g_mm is None else r.contact_g_mm
-        row = np.argmin(np.abs(g[:, None] - g_mm[None, :]), axis=1)
-        np.maximum.at(out, (row, at), r.p_max_MPa)
+        row = np.argmin(np.abs(r.contact_g()[:, None] - g_mm[None, :]), axis=1)
+        np.maximum.at(out, (row, r.contact_points(points)), r.p_max_MPa)
     return out
 
 
