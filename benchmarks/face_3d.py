@@ -75,13 +75,13 @@ ITEMS = {
 SMOKE = {"misaligned": (ITEMS["misaligned"][0], "C", (False,))}
 
 
-def _sections(scene, model, bodies, positions, at):
+def _sections(scene, model, bodies, positions, at, coupling=None):
     """The sections' solution at the positions ``at`` (indices into ``positions``)."""
     if scene.geo.helix_angle_rad:
         grid = curve_grid(scene, bodies, Flanks.of(model), positions, Reporter(), "face")
         return face_on_grid(scene, bodies, grid, [positions[i] for i in at],
-                            face_points(scene.case))
-    return face_pass(scene, model, bodies, [positions[i] for i in at])
+                            face_points(scene.case), coupling=coupling)
+    return face_pass(scene, model, bodies, [positions[i] for i in at], coupling=coupling)
 
 
 def _compare(res, section, points, closing: float) -> dict:

@@ -18,6 +18,7 @@ from gearwear_ccx.common.progress import Reporter
 from gearwear_ccx.engines.condensed import CondensedEngine
 from gearwear_ccx.engines.face import face_pass, face_points
 from gearwear_ccx.engines.face_3d import solve_3d_position
+from gearwear_ccx.engines.face_coupling import coupling_for
 from gearwear_ccx.engines.fields import Flanks, closing_angle
 from gearwear_ccx.engines.seam import PassSettings
 from gearwear_ccx.inputs.case import FaceSpec, load_case
@@ -62,17 +63,25 @@ def test_held_z_is_the_sections_plane_strain(coarse, tmp_path):
     assert abs(res.angle_rad - section.angle_rad) < 1e-3 * (section.angle_rad - closing)
 
 
-def test_a_misaligned_3d_face_follows_the_sections_inside(coarse, tmp_path):
+@pytest.fixture(scope="module")
+def misaligned(coarse, tmp_path_factory):
+    """The coarse seed misaligned by 20 um: its sections and its 3D body, free."""
+    scene, model, bodies, ccx, pos = coarse
+    scene = _with_face(scene, FaceSpec(misalignment_mm=0.02))
+    section = face_pass(scene, model, bodies, [pos])[0]
+    closing = closing_angle(scene, Flanks.of(model), pos.roll_rad)
+    res = solve_3d_position(scene, model, pos, LAYERS, section.angle_rad,
+                            tmp_path_factory.mktemp("face3d"), ccx)
+    return scene, section, closing, res
+
+
+def test_a_misaligned_3d_face_follows_the_sections_inside(misaligned):
     """Misaligned by 20 um, the 3D body free: the moment balances the torque to 1e-3; the
     load per unit length falls across the face as the sections' and, at the planes at
     least 3 mm from the face ends, within 5 % of it (measured 0.4-1.0 %); the free ends
     make the 3D body softer: its rotation 2-6 % of the elastic angle above the sections'
     (measured 3.5 %)."""
-    scene, model, bodies, ccx, pos = coarse
-    scene = _with_face(scene, FaceSpec(misalignment_mm=0.02))
-    section = face_pass(scene, model, bodies, [pos])[0]
-    closing = closing_angle(scene, Flanks.of(model), pos.roll_rad)
-    res = solve_3d_position(scene, model, pos, LAYERS, section.angle_rad, tmp_path, ccx)
+    scene, section, closing, res = misaligned
     points = face_points(scene.case)
     expected = np.interp(res.z_mm, points.z_mm, section.load_N_per_mm)
     assert res.moment_Nmm == pytest.approx(res.torque_Nmm, rel=1e-3)
@@ -81,6 +90,34 @@ def test_a_misaligned_3d_face_follows_the_sections_inside(coarse, tmp_path):
     assert np.all(np.abs(res.load_N_per_mm[inside] / expected[inside] - 1.0) < 0.05)
     extra = (res.angle_rad - section.angle_rad) / (section.angle_rad - closing)
     assert 0.02 < extra < 0.06
+
+
+def test_the_coupled_sections_turn_as_the_3d_face(coarse, misaligned, tmp_path):
+    """The same sections coupled by the pinion's 3D stiffness (engines/face_coupling.py,
+    its own ccx export): the torque still balances to 1e-9, the rotation comes within 1 %
+    of the 3D body's elastic angle (uncoupled: 3.5 % short), the load at the planes at
+    least 3 mm from the ends within 3 % of the 3D body's, and the end planes' within 10 %
+    (uncoupled: 10-20 % above it)."""
+    _, model, bodies, ccx, pos = coarse
+    scene, _, closing, res = misaligned
+    positions = pass_positions(scene.case, scene.geo, 0.0)
+    coupling = coupling_for(scene.case, (positions[0].g_mm, positions[-1].g_mm), tmp_path,
+                            ccx)
+    coupled = face_pass(scene, model, bodies, [pos], coupling=coupling)[0]
+    points = face_points(scene.case)
+    rb = scene.geo.pinion.base_radius_mm
+    assert float(points.weight_mm @ coupled.load_N_per_mm) * rb == pytest.approx(
+        coupled.torque_Nmm, rel=1e-9)
+    off = (coupled.angle_rad - res.angle_rad) / (res.angle_rad - closing)
+    load = np.interp(res.z_mm, points.z_mm, coupled.load_N_per_mm)
+    diff = res.load_N_per_mm / load - 1.0
+    inside = np.abs(res.z_mm) <= 0.5 * scene.case.face_width_mm - 3.0 + 1e-9
+    print(f"rotation {100 * off:+.2f} % of the 3D elastic angle, inside "
+          f"{100 * np.max(np.abs(diff[inside])):.2f} %, ends {100 * diff[0]:+.2f} / "
+          f"{100 * diff[-1]:+.2f} %")
+    assert abs(off) < 0.01
+    assert np.max(np.abs(diff[inside])) < 0.03
+    assert abs(diff[0]) < 0.10 and abs(diff[-1]) < 0.10
 
 
 def test_an_elastic_gear_is_refused(coarse, tmp_path):

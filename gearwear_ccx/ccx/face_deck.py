@@ -130,4 +130,20 @@ def render_face_deck(spec: FaceDeck, pinion: GearMesh, pinion_planes: Sequence[n
         max_increments=spec.max_increments, hold_z=spec.hold_z)
 
 
-__all__ = ["FaceDeck", "SOLID_TYPES", "Stack", "render_face_deck", "stack_for"]
+def render_face_stiffness_deck(case_name: str, body: GearMesh,
+                               planes_xy: Sequence[np.ndarray], stack: Stack,
+                               material: Material) -> str:
+    """One body stacked across the face with its rim and sector sides held on every
+    plane, as a matrix-storage deck (face_stiffness.inp.j2)."""
+    held = np.unique(np.concatenate([body.node_sets["RIM"], body.node_sets["SIDES"]]))
+    return template_environment().get_template("face_stiffness.inp.j2").render(
+        version=__version__, case_name=case_name, body=_gear_block(body, planes_xy, stack),
+        layers=stack.layers, face_width_mm=float(stack.z_mm[-1] - stack.z_mm[0]),
+        held_ids=_id_lines(stack.node_ids(held).ravel()),
+        material={"name": _material_name(material),
+                  "youngs_modulus_MPa": material.youngs_modulus_MPa,
+                  "poisson_ratio": material.poisson_ratio})
+
+
+__all__ = ["FaceDeck", "SOLID_TYPES", "Stack", "render_face_deck",
+           "render_face_stiffness_deck", "stack_for"]

@@ -37,6 +37,7 @@ from ..model.positions import Position, initial_angle_guess, torque_per_width
 from ..wear.scene import ContactModel, Scene
 from .condensed import START_MARGIN, CondensedBodies, placement
 from .contact import ContactProblem, solve_contact
+from .face_coupling import FaceCoupling, SectionTerms, coupled_torques
 from .fields import Flanks, closing_angle
 from .flank_faces import nodal_pressure
 
@@ -91,6 +92,10 @@ class TorqueCurve:
         return PchipInterpolator(self.angle_rad, self.torque_Nmm_per_mm, extrapolate=False)
 
     @cached_property
+    def _slope_spline(self) -> PchipInterpolator:
+        return self._torque_spline.derivative()
+
+    @cached_property
     def _peak_spline(self) -> PchipInterpolator:
         return PchipInterpolator(self.torque_Nmm_per_mm, self.p_max_MPa)
 
@@ -101,6 +106,16 @@ class TorqueCurve:
         inside = self._torque_spline(np.clip(x, a[0], a[-1]))
         slope = (t[-1] - t[-2]) / (a[-1] - a[-2])
         out = np.where(x > a[-1], t[-1] + slope * (x - a[-1]), inside)
+        return np.where(x <= a[0], 0.0, out)
+
+    def slope_at(self, angle_rad: np.ndarray) -> np.ndarray:
+        """d(torque per mm)/d(rotation) at rotations (0 below closing, the last slope
+        beyond the last): Newton's on the coupled sections."""
+        a, t = self.angle_rad, self.torque_Nmm_per_mm
+        x = np.asarray(angle_rad, dtype=float)
+        inside = self._slope_spline(np.clip(x, a[0], a[-1]))
+        slope = (t[-1] - t[-2]) / (a[-1] - a[-2])
+        out = np.where(x > a[-1], slope, inside)
         return np.where(x <= a[0], 0.0, out)
 
     def p_max_at(self, torque: np.ndarray) -> np.ndarray:
@@ -190,6 +205,9 @@ class FacePosition:
     point_index: np.ndarray | None = None  # None: contact i is point i
     pair: np.ndarray | None = None
     contact_g_mm: np.ndarray | None = None
+    # a spur pair's coupled sections: FaceCoupling.matrix at this position (the run-in
+    # solves the worn gaps with it); None: uncoupled
+    coupling_matrix: np.ndarray | None = None
 
     def contact_points(self, points: FacePoints) -> np.ndarray:
         """Each contact's point across the face (its index into ``points``)."""
@@ -211,29 +229,61 @@ class FacePosition:
         return float(self.load_N_per_mm.max() / mean)
 
 
+def face_torques(curve: TorqueCurve, points: FacePoints, total_Nmm: float,
+                 base_radius_mm: float, coupling_matrix: np.ndarray | None = None,
+                 where: str = "face") -> tuple[float, np.ndarray]:
+    """(the common rotation, each point's torque per mm) of the spur sections with
+    their gaps on ``curve``; ``coupling_matrix`` (FaceCoupling.matrix): coupled."""
+    theta = share_rotation(curve, points, total_Nmm, base_radius_mm)
+    torque = curve.torque_at(theta - points.gap_mm / base_radius_mm)
+    if coupling_matrix is None:
+        return theta, torque
+    n = len(points.z_mm)
+    terms = SectionTerms(np.arange(n), np.zeros(n, dtype=int), np.ones(n),
+                         -points.gap_mm / base_radius_mm, points.weight_mm)
+    sol = coupled_torques([curve], terms, coupling_matrix, total_Nmm, base_radius_mm,
+                          theta, torque, where)
+    return sol.angle_rad, sol.torque_Nmm_per_mm
+
+
+def spur_coupling_matrix(scene: Scene, coupling: FaceCoupling | None, points: FacePoints,
+                         g_mm: float) -> np.ndarray | None:
+    """The spur sections' coupling at a position (every point touches at ``g_mm``)."""
+    if coupling is None:
+        return None
+    geo, n = scene.geo, len(points.z_mm)
+    g = np.full(n, g_mm)
+    return coupling.matrix(points.z_mm, geo.pinion_radius_at(g), geo.gear_radius_at(g),
+                           points.weight_mm, np.zeros(n, dtype=int))
+
+
 def solve_face_position(scene: Scene, bodies: CondensedBodies, flanks: Flanks,
                         pos: Position, points: FacePoints, elastic_guess: float,
-                        label: str) -> FacePosition:
+                        label: str, coupling: FaceCoupling | None = None) -> FacePosition:
     """One position: the transverse curve (extended until the most loaded point lies
-    inside it) and the face's common rotation."""
+    inside it) and the face's common rotation; with ``coupling``, the sections coupled
+    by the teeth's 3D stiffness (engines/face_coupling.py)."""
     case, rb = scene.case, scene.geo.pinion.base_radius_mm
     mean = torque_per_width(case, scene.geo, pos.g_mm)
     total = mean * case.face_width_mm
     curve = torque_curve(scene, bodies, flanks, pos, mean, elastic_guess, label)
+    matrix = spur_coupling_matrix(scene, coupling, points, pos.g_mm)
     while True:
-        theta = share_rotation(curve, points, total, rb)
-        torque = curve.torque_at(theta - points.gap_mm / rb)
+        theta, torque = face_torques(curve, points, total, rb, matrix,
+                                     f"{label}, g = {pos.g_mm:.3f} mm")
         if torque.max() <= curve.torque_Nmm_per_mm[-1]:
             break
         curve = extended_curve(curve, scene, bodies, pos, 1.5 * float(torque.max()),
                                elastic_guess, label)
-    return FacePosition(pos.g_mm, theta, total, torque / rb, curve.p_max_at(torque), curve)
+    return FacePosition(pos.g_mm, theta, total, torque / rb, curve.p_max_at(torque), curve,
+                        coupling_matrix=matrix)
 
 
 def face_pass(scene: Scene, model: ContactModel, bodies: CondensedBodies,
               positions: list[Position], report: Reporter | None = None,
-              label: str = "face") -> list[FacePosition]:
-    """Every position of the pass across the face."""
+              label: str = "face", coupling: FaceCoupling | None = None
+              ) -> list[FacePosition]:
+    """Every position of the pass across the face (``coupling``: solve_face_position)."""
     report = report or Reporter()
     flanks = Flanks.of(model)
     points = face_points(scene.case)
@@ -242,7 +292,8 @@ def face_pass(scene: Scene, model: ContactModel, bodies: CondensedBodies,
     out = []
     for pos in positions:
         t0 = time.perf_counter()
-        result = solve_face_position(scene, bodies, flanks, pos, points, elastic, label)
+        result = solve_face_position(scene, bodies, flanks, pos, points, elastic, label,
+                                     coupling)
         out.append(result)
         elastic = float(np.interp(1.0, result.curve.torque_Nmm_per_mm
                                   / torque_per_width(scene.case, scene.geo, pos.g_mm),
@@ -278,5 +329,5 @@ def secant_stiffness(result: FacePosition, case: Case, base_radius_mm: float) ->
 
 
 __all__ = ["FacePoints", "FacePosition", "TorqueCurve", "extended_curve", "face_gap_mm",
-           "face_pass", "face_points", "face_table", "secant_stiffness", "share_rotation",
-           "solve_face_position", "torque_curve"]
+           "face_pass", "face_points", "face_table", "face_torques", "secant_stiffness",
+           "share_rotation", "solve_face_position", "spur_coupling_matrix", "torque_curve"]

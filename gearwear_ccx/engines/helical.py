@@ -51,6 +51,7 @@ from .face import (
     face_points,
     torque_curve,
 )
+from .face_coupling import FaceCoupling, SectionTerms, coupled_torques
 from .fields import Flanks
 
 # a contact carrying less than this share of the mean load per unit length is unloaded
@@ -107,21 +108,8 @@ class CurveGrid:
         return np.array([c.angle_rad[0] for c in self.curves])
 
 
-@dataclass(frozen=True)
-class Terms:
-    """Each contact's two curves: which, the blend weight, the rotation offset (the
-    section's gap and the blend of the closing angles) and the pinion torque per torque
-    of the curve (the point's weight over the friction factor)."""
-
-    contact: np.ndarray
-    curve: np.ndarray
-    blend: np.ndarray
-    offset_rad: np.ndarray
-    pinion_share_mm: np.ndarray
-
-
 def _terms(grid: CurveGrid, contacts: Contacts, points: FacePoints, geo: PairGeometry,
-           mu: float) -> Terms:
+           mu: float) -> SectionTerms:
     i, s = grid.bracket(contacts.g_mm)
     closing = grid.closing()
     blended = (1.0 - s) * closing[i] + s * closing[i + 1]
@@ -132,24 +120,29 @@ def _terms(grid: CurveGrid, contacts: Contacts, points: FacePoints, geo: PairGeo
     curve = both([i, i + 1])
     offset = both([-lag - blended, -lag - blended]) + closing[curve]
     share = both([points.weight_mm[contacts.point] / friction] * 2)
-    return Terms(both([np.arange(n)] * 2), curve, both([1.0 - s, s]), offset, share)
+    return SectionTerms(both([np.arange(n)] * 2), curve, both([1.0 - s, s]), offset, share)
 
 
-def _curve_torques(grid: CurveGrid, terms: Terms, theta: float) -> np.ndarray:
-    """Each term's curve torque per mm at the common rotation ``theta``."""
+def _term_torques(grid: CurveGrid, terms: SectionTerms, angles: np.ndarray) -> np.ndarray:
+    """Each term's curve torque per mm at its rotation ``angles``."""
     out = np.zeros(len(terms.curve))
     for j in np.unique(terms.curve[terms.blend > 0.0]):
         on = terms.curve == j
-        out[on] = grid.curves[j].torque_at(theta + terms.offset_rad[on])
+        out[on] = grid.curves[j].torque_at(angles[on])
     return out
 
 
-def _pinion_torque(grid: CurveGrid, terms: Terms, theta: float) -> float:
+def _curve_torques(grid: CurveGrid, terms: SectionTerms, theta: float) -> np.ndarray:
+    """Each term's curve torque per mm at the common rotation ``theta``."""
+    return _term_torques(grid, terms, theta + terms.offset_rad)
+
+
+def _pinion_torque(grid: CurveGrid, terms: SectionTerms, theta: float) -> float:
     return float(np.sum(terms.blend * terms.pinion_share_mm
                         * _curve_torques(grid, terms, theta)))
 
 
-def shared_rotation(grid: CurveGrid, terms: Terms, pinion_torque_Nmm: float) -> float:
+def shared_rotation(grid: CurveGrid, terms: SectionTerms, pinion_torque_Nmm: float) -> float:
     """The common rotation at which the contacts carry the pinion's torque."""
     used = terms.blend > 0.0
     first = np.array([grid.curves[j].angle_rad[0] for j in terms.curve])
@@ -163,14 +156,16 @@ def shared_rotation(grid: CurveGrid, terms: Terms, pinion_torque_Nmm: float) -> 
                   xtol=ANGLE_TOLERANCE * span, rtol=1e-15)
 
 
-def _short_curves(grid: CurveGrid, terms: Terms, theta: float) -> dict[int, float]:
-    """Curves a contact runs past the end of, with the torque per mm it needs there."""
-    torques = _curve_torques(grid, terms, theta)
+def _short_curves(grid: CurveGrid, terms: SectionTerms, angles: np.ndarray
+                  ) -> dict[int, float]:
+    """Curves a term runs past the end of (at its rotation ``angles``), with the torque
+    per mm it needs there."""
     short: dict[int, float] = {}
-    for t, j, blend, off in zip(torques, terms.curve, terms.blend, terms.offset_rad,
-                                strict=True):
-        if blend > 0.0 and theta + off > grid.curves[j].angle_rad[-1]:
-            short[int(j)] = max(short.get(int(j), 0.0), float(t))
+    for angle, j, blend in zip(angles, terms.curve, terms.blend, strict=True):
+        curve = grid.curves[j]
+        if blend > 0.0 and angle > curve.angle_rad[-1]:
+            torque = float(curve.torque_at(np.array([angle]))[0])
+            short[int(j)] = max(short.get(int(j), 0.0), torque)
     return short
 
 
@@ -192,31 +187,44 @@ class HelicalSetting:
 
 def solve_helical_position(scene: Scene, bodies: CondensedBodies, grid: CurveGrid,
                            g0_mm: float, setting: HelicalSetting, elastic_guess: float,
-                           label: str) -> FacePosition:
+                           label: str, coupling: FaceCoupling | None = None
+                           ) -> FacePosition:
     """The face with its middle at ``g0_mm``: the common rotation, each contact's load
-    per unit length and largest pressure (curves extended as the contacts need)."""
+    per unit length and largest pressure (curves extended as the contacts need); with
+    ``coupling``, the sections coupled by the teeth's 3D stiffness."""
     case, geo = scene.case, scene.geo
     contacts = contacts_at(g0_mm, setting.points, geo, setting.span_mm,
                            setting.one_pair_model)
-    terms = _terms(grid, contacts, setting.points, geo, case.wear.friction_coefficient)
+    matrix = None if coupling is None else coupling.matrix(
+        setting.points.z_mm[contacts.point], geo.pinion_radius_at(contacts.g_mm),
+        geo.gear_radius_at(contacts.g_mm), setting.points.weight_mm[contacts.point],
+        contacts.pair)
     while True:
+        terms = _terms(grid, contacts, setting.points, geo, case.wear.friction_coefficient)
         theta = shared_rotation(grid, terms, case.torque_Nmm)
-        short = _short_curves(grid, terms, theta)
+        angles = theta + terms.offset_rad
+        if matrix is not None:
+            start = np.bincount(terms.contact, terms.blend * _term_torques(grid, terms, angles),
+                                minlength=len(contacts.g_mm))
+            sol = coupled_torques(grid.curves, terms, matrix, case.torque_Nmm,
+                                  geo.pinion.base_radius_mm, theta, start,
+                                  f"{label}, g = {g0_mm:.3f} mm")
+            theta, angles = sol.angle_rad, sol.term_angle_rad
+        short = _short_curves(grid, terms, angles)
         if not short:
             break
         for j, torque in short.items():
             pos = Position(j, float(grid.g_mm[j]), geo.pinion_roll_for_g(float(grid.g_mm[j])))
             grid.curves[j] = extended_curve(grid.curves[j], scene, bodies, pos,
                                             1.5 * torque, elastic_guess, label)
-        terms = _terms(grid, contacts, setting.points, geo, case.wear.friction_coefficient)
-    return _position(grid, terms, contacts, g0_mm, theta, case.torque_Nmm,
+    return _position(grid, terms, contacts, g0_mm, theta, angles, case.torque_Nmm,
                      geo.pinion.base_radius_mm)
 
 
-def _position(grid: CurveGrid, terms: Terms, contacts: Contacts, g0_mm: float,
-              theta: float, pinion_torque_Nmm: float, base_radius_mm: float
-              ) -> FacePosition:
-    torques = _curve_torques(grid, terms, theta)
+def _position(grid: CurveGrid, terms: SectionTerms, contacts: Contacts, g0_mm: float,
+              theta: float, angles: np.ndarray, pinion_torque_Nmm: float,
+              base_radius_mm: float) -> FacePosition:
+    torques = _term_torques(grid, terms, angles)
     n = len(contacts.g_mm)
     torque = np.bincount(terms.contact, terms.blend * torques, minlength=n)
     peaks = np.array([grid.curves[j].p_max_at(np.array([t]))[0] if b > 0.0 else 0.0
@@ -247,27 +255,30 @@ def curve_grid(scene: Scene, bodies: CondensedBodies, flanks: Flanks,
 
 
 def face_on_grid(scene: Scene, bodies: CondensedBodies, grid: CurveGrid,
-                 positions: list[Position], points: FacePoints, label: str = "face"
-                 ) -> list[FacePosition]:
+                 positions: list[Position], points: FacePoints, label: str = "face",
+                 coupling: FaceCoupling | None = None) -> list[FacePosition]:
     """The helical face (sections ``points``) with its middle at every position, on the
-    pass's curves (extended in place where a section needs more torque)."""
+    pass's curves (extended in place where a section needs more torque); ``coupling``:
+    solve_helical_position."""
     case = scene.case
-    setting = HelicalSetting(points, (positions[0].g_mm, positions[-1].g_mm),
+    setting = HelicalSetting(points, (float(grid.g_mm[0]), float(grid.g_mm[-1])),
                              one_pair_model(case))
     elastic = initial_angle_guess(case, scene.geo)
-    out = [solve_helical_position(scene, bodies, grid, pos.g_mm, setting, elastic, label)
-           for pos in positions]
+    out = [solve_helical_position(scene, bodies, grid, pos.g_mm, setting, elastic, label,
+                                  coupling) for pos in positions]
     return [replace(r, curve=grid.curves[int(np.argmin(np.abs(grid.g_mm - r.g_mm)))])
             for r in out]
 
 
 def helical_pass(scene: Scene, model: ContactModel, bodies: CondensedBodies,
                  positions: list[Position], report: Reporter | None = None,
-                 label: str = "face") -> list[FacePosition]:
+                 label: str = "face", coupling: FaceCoupling | None = None
+                 ) -> list[FacePosition]:
     """The helical face with its middle at every position of the pass."""
     grid = curve_grid(scene, bodies, Flanks.of(model), positions, report or Reporter(),
                       label)
-    return face_on_grid(scene, bodies, grid, positions, face_points(scene.case), label)
+    return face_on_grid(scene, bodies, grid, positions, face_points(scene.case), label,
+                        coupling)
 
 
 def contact_line_length_mm(result: FacePosition, points: FacePoints, geo: PairGeometry,

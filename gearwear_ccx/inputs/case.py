@@ -104,6 +104,9 @@ class MeshSettings:
     slab_thickness_mm: float = 0.0  # > 0: one-layer 3D slab (the seed's model), else 2D
     max_elements: int = DEFAULT_MAX_ELEMENTS  # refuse larger pair meshes (sizing.py)
     face_points: int = 41  # points across the face width where the face is not even
+    # "3d": the face's sections coupled by the teeth's 3D stiffness (engines/
+    # face_coupling.py); "none": sections coupled only by the rotation (ISO 6336-1's model)
+    face_coupling: str = "3d"
 
 
 @dataclass(frozen=True)
@@ -523,6 +526,7 @@ SCHEMA: dict[str, dict[str, tuple[Checker, Any]]] = {
         "slab_thickness_mm": (_number(0.0, unit="mm"), 0.0),
         "max_elements": (_integer(1), DEFAULT_MAX_ELEMENTS),
         "face_points": (_integer(3, 1001), 41),
+        "face_coupling": (_string(("3d", "none")), "3d"),
     },
     "wear": {
         "cycle_increments": (_int_list, ()),

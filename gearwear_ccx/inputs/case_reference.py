@@ -103,6 +103,9 @@ MEANINGS: dict[str, str] = {
     "mesh.max_elements": "largest pair mesh run without --allow-large",
     "mesh.face_points": "points across the face width where misalignment or crowning make "
                          "the load uneven (trapezoidal rule; each point costs no solve)",
+    "mesh.face_coupling": "3d: those sections coupled by the teeth's 3D stiffness (a ccx "
+                          "export, docs/face.md); none: coupled only by the rotation, as "
+                          "ISO 6336-1's face load factor",
     "wear.cycle_increments": "dN of each model to run (each must divide the cycles)",
     "wear.smoothing_passes": "smoothing passes over the wear field per update",
     "wear.smoothing_length_mm": "the node spacing smoothing_passes are meant at: a finer or "

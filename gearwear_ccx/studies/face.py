@@ -33,6 +33,7 @@ from ..engines.face import (
     face_table,
     secant_stiffness,
 )
+from ..engines.face_coupling import FaceCoupling, coupling_case, coupling_for
 from ..engines.fields import Flanks
 from ..engines.helical import (
     contact_line_length_mm,
@@ -73,6 +74,7 @@ class FaceSummary:
     wall_s: float
     run_in: dict | None = None  # with --run-in: studies/face_life.run_in_summary
     helix: dict | None = None  # a helical pair: its helix and contact lines (_helix_block)
+    coupling: dict | None = None  # how the sections are coupled (_coupling)
 
 
 def _formula(result: FacePosition, case: Case, base_radius_mm: float) -> tuple[float, float]:
@@ -196,16 +198,39 @@ def _maps(out_dir: Path, case: Case, results, points: FacePoints, positions,
 
 
 def _helical_results(scene, model, bodies, positions, points: FacePoints,
-                     report: Reporter) -> tuple[list[FacePosition], list | None]:
+                     report: Reporter, coupling: FaceCoupling | None
+                     ) -> tuple[list[FacePosition], list | None]:
     """A helical pair's face on the pass's curves, and (with misalignment or crowning)
     the aligned face on the same curves, whose largest load the deviations' factor is
     taken against."""
     grid = curve_grid(scene, bodies, Flanks.of(model), positions, report, "face")
-    results = face_on_grid(scene, bodies, grid, positions, points)
+    results = face_on_grid(scene, bodies, grid, positions, points, coupling=coupling)
     if scene.case.face.even:
         return results, None
     aligned = replace(points, gap_mm=np.zeros_like(points.gap_mm))
-    return results, face_on_grid(scene, bodies, grid, positions, aligned)
+    return results, face_on_grid(scene, bodies, grid, positions, aligned, coupling=coupling)
+
+
+def _coupling(case: Case, positions, work: Path, ccx: CcxInfo, threads: int
+              ) -> tuple[FaceCoupling | None, dict]:
+    """The sections' coupling by the teeth's 3D stiffness where the case asks for it and
+    the model can take it, and face.json's record of it."""
+    if case.mesh.face_coupling == "none":
+        return None, {"kind": "none", "why": "[mesh] face_coupling = \"none\""}
+    if not one_pair_model(case):
+        return None, {"kind": "none", "why": (
+            "the model holds neighbouring teeth: their curves share a section's load "
+            "between teeth, and the coupling needs each tooth's own (one tooth pair: "
+            "[mesh] pinion_teeth = gear_teeth = 1)")}
+    coupling = coupling_for(case, (positions[0].g_mm, positions[-1].g_mm), work, ccx,
+                            threads)
+    body = coupling.bodies[0]
+    return coupling, {
+        "kind": "3d", "bodies": [b.role for b in coupling.bodies],
+        "hats_across_face": len(body.z_mm), "layers": coupling.layers,
+        "profile_points": len(body.radius_mm),
+        "flank_element_mm": coupling_case(case).mesh.contact_size_mm,
+        "wall_s": coupling.wall_s}
 
 
 def run_face(case: Case, out_dir: Path, ccx: CcxInfo, report: Reporter | None = None,
@@ -225,16 +250,19 @@ def run_face(case: Case, out_dir: Path, ccx: CcxInfo, report: Reporter | None = 
                                                  "the unworn mesh")
     points = face_points(case)
     positions = pass_positions(case, scene.geo, 0.0)
+    coupling, coupling_record = _coupling(case, positions, out_dir / "work" / "coupling",
+                                          ccx, settings.threads)
     aligned = None
     if scene.geo.helix_angle_rad:
-        results, aligned = _helical_results(scene, model, bodies, positions, points, report)
+        results, aligned = _helical_results(scene, model, bodies, positions, points, report,
+                                            coupling)
     else:
-        results = face_pass(scene, model, bodies, positions, report)
+        results = face_pass(scene, model, bodies, positions, report, coupling=coupling)
     report.run_finished()
     face_table(results, points).to_csv(out_dir / "face.csv", index=False,
                                        float_format="%.9g")
-    summary = summarise(case, scene.geo, results, points, time.perf_counter() - t0,
-                        aligned)
+    summary = replace(summarise(case, scene.geo, results, points, time.perf_counter() - t0,
+                                aligned), coupling=coupling_record)
     if run_in is not None:
         summary = replace(summary, run_in=_run_in(case, scene.geo, results, points,
                                                   out_dir, ccx, report, run_in))
@@ -285,9 +313,19 @@ def face_lines(summary: FaceSummary) -> list[str]:
                      f"{formula:.3f}")
     if summary.helix:
         lines += _helix_lines(summary.helix)
-    lines.append("(sections across the face coupled only by the common rotation, as ISO "
-                 "6336-1's model: no shear between them; the unworn pair)")
+    lines.append(_coupling_line(summary.coupling))
     return lines + (_run_in_lines(summary.run_in) if summary.run_in else [])
+
+
+def _coupling_line(record: dict | None) -> str:
+    if record is None or record["kind"] == "none":
+        why = "" if record is None else f" ({record['why']})"
+        return ("(sections across the face coupled only by the common rotation, as ISO "
+                f"6336-1's model: no shear between them{why}; the unworn pair)")
+    return (f"(sections across the face coupled by the {' and '.join(record['bodies'])}'s "
+            f"3D stiffness: a ccx export of {record['layers']} layers, "
+            f"{record['hats_across_face']} x {record['profile_points']} loads on the flank, "
+            f"{record['wall_s']:.1f} s; the unworn pair)")
 
 
 def _helix_lines(block: dict) -> list[str]:

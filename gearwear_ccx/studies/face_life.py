@@ -27,7 +27,7 @@ import numpy as np
 import pandas as pd
 
 from ..common.errors import InputError
-from ..engines.face import FacePoints, FacePosition, share_rotation
+from ..engines.face import FacePoints, FacePosition, face_torques
 from ..inputs.case import Case
 from .life import first_crossing
 
@@ -97,8 +97,8 @@ def _loads(unworn: list[FacePosition], points: FacePoints, gap_mm: np.ndarray,
     ratios = []
     for p, r in enumerate(unworn):
         section = replace(points, gap_mm=gap_mm[p])
-        theta = share_rotation(r.curve, section, r.torque_Nmm, base_radius_mm)
-        torque = r.curve.torque_at(theta - gap_mm[p] / base_radius_mm)
+        _, torque = face_torques(r.curve, section, r.torque_Nmm, base_radius_mm,
+                                 r.coupling_matrix, f"run-in, g = {r.g_mm:.3f} mm")
         ratios.append(torque * points.weight_mm.sum() / r.torque_Nmm)
     return np.asarray(ratios)
 

@@ -1,0 +1,107 @@
+"""The coupled sections against the 3D check: `gearwear face`'s sections, uncoupled and
+coupled by the teeth's 3D stiffness (engines/face_coupling.py), at the positions and on
+the cases of benchmarks/face_3d.py, against the 3D contact solutions it stored
+(benchmarks/face_3d.json: the same meshes, 14 layers). Per position: the load per unit
+length, largest difference inside (at least 3 mm from the ends) and at the ends, and the
+loaded rotation's difference over the sections' elastic angle, both ways.
+
+    python benchmarks/face_coupling.py [--layers N] [--only ITEM ...] [--out DIR]
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import os
+import sys
+import time
+from pathlib import Path
+
+import numpy as np
+
+REPO = Path(__file__).resolve().parents[1]
+sys.path.insert(0, str(REPO))
+sys.path.insert(0, str(REPO / "benchmarks"))
+
+from face_3d import ITEMS, THREADS, _section_load, _sections  # noqa: E402
+
+from gearwear_ccx.ccx.solver import find_ccx  # noqa: E402
+from gearwear_ccx.common.progress import Reporter  # noqa: E402
+from gearwear_ccx.engines.condensed import CondensedEngine  # noqa: E402
+from gearwear_ccx.engines.face import face_points  # noqa: E402
+from gearwear_ccx.engines.face_coupling import coupling_for  # noqa: E402
+from gearwear_ccx.engines.seam import PassSettings  # noqa: E402
+from gearwear_ccx.model.positions import pass_positions  # noqa: E402
+from gearwear_ccx.wear.scene import build_scene  # noqa: E402
+
+END_MM = 3.0
+
+
+def _against(stored: dict, section, points) -> dict:
+    z = np.asarray(stored["z_mm"])
+    load3d = np.asarray(stored["load_3d_N_per_mm"])
+    load = np.interp(z, points.z_mm, _section_load(section, points))
+    diff = load3d / load - 1.0  # as benchmarks/face_3d.py: 3D over sections
+    inner = np.abs(z) <= 0.5 * (z[-1] - z[0]) - END_MM + 1e-9
+    return {"load_N_per_mm": load.tolist(),
+            "largest_difference_inside": float(np.max(np.abs(diff[inner]))),
+            "difference_at_ends": [float(diff[0]), float(diff[-1])],
+            # as benchmarks/face_3d.py: 3D less sections, over the sections' elastic angle
+            "rotation_difference_of_elastic":
+                float((stored["rotation_3d_rad"] - section.angle_rad)
+                      / (section.angle_rad - stored["closing_rad"]))}
+
+
+def run_item(name: str, layers: int, out: Path) -> dict:
+    stored = json.loads((REPO / "benchmarks" / "face_3d.json").read_text())[name]
+    make = ITEMS[name][0]
+    case = make(False)
+    scene, pair, _ = build_scene(case)
+    model = pair.model(scene)
+    ccx = find_ccx(None, os.environ)
+    bodies = CondensedEngine(ccx, Reporter()).bodies(
+        scene, model, out / name / "stiffness", PassSettings(threads=THREADS), "the mesh")
+    positions = pass_positions(case, scene.geo, 0.0)
+    span = (positions[0].g_mm, positions[-1].g_mm)
+    rows = [p for p in stored["positions"] if not p["hold_z"]]
+    at = [int(p["position"]) for p in rows]
+    points = face_points(case)
+    t0 = time.perf_counter()
+    coupling = coupling_for(case, span, out / name / "coupling", ccx, THREADS, layers)
+    coupling_s = time.perf_counter() - t0
+    plain = _sections(scene, model, bodies, positions, at)
+    t1 = time.perf_counter()
+    coupled = _sections(scene, model, bodies, positions, at, coupling)
+    coupled_s = time.perf_counter() - t1
+    result = []
+    for row, a, b in zip(rows, plain, coupled, strict=True):
+        entry = {"position": row["position"], "g_mm": row["g_mm"],
+                 "z_mm": row["z_mm"], "load_3d_N_per_mm": row["load_3d_N_per_mm"],
+                 "uncoupled": _against(row, a, points), "coupled": _against(row, b, points)}
+        result.append(entry)
+        for kind in ("uncoupled", "coupled"):
+            e = entry[kind]
+            print(f"{name} g = {row['g_mm']:.3f} mm {kind:>9}: inside "
+                  f"{100 * e['largest_difference_inside']:5.2f} %, ends "
+                  f"{100 * e['difference_at_ends'][0]:+6.2f} / "
+                  f"{100 * e['difference_at_ends'][1]:+6.2f} %, rotation "
+                  f"{100 * e['rotation_difference_of_elastic']:+6.2f} % of the elastic "
+                  "angle", flush=True)
+    return {"name": name, "layers_per_hat": layers, "coupling_s": coupling_s,
+            "coupled_sections_s": coupled_s, "positions": result}
+
+
+def main(argv: list[str] | None = None) -> int:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--layers", type=int, default=2, help="element layers per hat")
+    ap.add_argument("--only", nargs="*", default=None)
+    ap.add_argument("--out", type=Path, default=Path("face_coupling_runs"))
+    args = ap.parse_args(argv)
+    names = args.only or ["aligned", "misaligned", "crowned", "helical"]
+    out = {name: run_item(name, args.layers, args.out) for name in names}
+    (args.out / "face_coupling.json").write_text(json.dumps(out, indent=1))
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())
