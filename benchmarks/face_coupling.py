@@ -6,6 +6,10 @@ length, largest difference inside (at least 3 mm from the ends) and at the ends,
 loaded rotation's difference over the sections' elastic angle, both ways.
 
     python benchmarks/face_coupling.py [--layers N] [--only ITEM ...] [--out DIR]
+
+(--layers: element layers per hat of the coupling, 2 by default.) The helical item is
+left out: its 3D check holds three teeth a gear, and the coupling needs the one tooth
+pair's own load (docs/face.md).
 """
 
 from __future__ import annotations
@@ -97,8 +101,11 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--only", nargs="*", default=None)
     ap.add_argument("--out", type=Path, default=Path("face_coupling_runs"))
     args = ap.parse_args(argv)
-    names = args.only or ["aligned", "misaligned", "crowned", "helical"]
+    # not "helical": its 3D check holds three teeth a gear, and the coupling needs the
+    # one-tooth-pair model (each tooth's own load)
+    names = args.only or ["aligned", "misaligned", "crowned"]
     out = {name: run_item(name, args.layers, args.out) for name in names}
+    args.out.mkdir(parents=True, exist_ok=True)
     (args.out / "face_coupling.json").write_text(json.dumps(out, indent=1))
     return 0
 
