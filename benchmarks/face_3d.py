@@ -8,7 +8,10 @@ friction only in their normal load):
 - misaligned: the seed misaligned by 20 um at the positions nearest B, C and D;
 - crowned: misaligned by 20 um with 20 um of lead crowning on the pinion, near C;
 - helical: the seed made helical (15 degrees) with three teeth on each gear (the 3D sector
-  needs the neighbouring pairs the contact lines run onto), near C and B.
+  needs the neighbouring pairs the contact lines run onto), near C and B;
+- helical-one-pair: the same with one tooth a gear, against the sections of that one
+  tooth pair alone (what checks the coupling of engines/face_coupling.py on a helical
+  tooth: benchmarks/face_coupling.py).
 Per position: the load per unit length at each node plane, 3D and sections, their
 difference (planes at least ``END_MM`` from the face ends, and the ends), the loaded
 rotation's difference over the sections' elastic angle, the moment of the 3D contact
@@ -71,16 +74,24 @@ ITEMS = {
                 "C", (False,)),
     "helical": (lambda coarse: _seed(helix_deg=15.0, three_teeth=True, coarse=coarse), "CB",
                 (False,)),
+    # one tooth a gear, and the sections of that one pair alone: the check of the
+    # coupling on a helical tooth (the three-tooth item's sections share a section's
+    # load between teeth, which the coupling cannot split)
+    "helical-one-pair": (lambda coarse: _seed(helix_deg=15.0, coarse=coarse), "CB",
+                         (False,)),
 }
+ONE_PAIR_ALONE = {"helical-one-pair"}
 SMOKE = {"misaligned": (ITEMS["misaligned"][0], "C", (False,))}
 
 
-def _sections(scene, model, bodies, positions, at, coupling=None):
-    """The sections' solution at the positions ``at`` (indices into ``positions``)."""
+def _sections(scene, model, bodies, positions, at, coupling=None, alone=False):
+    """The sections' solution at the positions ``at`` (indices into ``positions``);
+    ``alone``: the one tooth pair's sections only (a helical one-pair model)."""
     if scene.geo.helix_angle_rad:
         grid = curve_grid(scene, bodies, Flanks.of(model), positions, Reporter(), "face")
         return face_on_grid(scene, bodies, grid, [positions[i] for i in at],
-                            face_points(scene.case), coupling=coupling)
+                            face_points(scene.case), coupling=coupling,
+                            pairs=(0,) if alone else None)
     return face_pass(scene, model, bodies, [positions[i] for i in at], coupling=coupling)
 
 
@@ -123,7 +134,7 @@ def run_item(name: str, spec, layers: int, out: Path, coarse: bool) -> dict:
     loa = scene.geo.line_of_action.as_dict()
     g = np.array([p.g_mm for p in positions])
     at = [int(np.argmin(np.abs(g - loa[k]))) for k in letters]
-    sections = _sections(scene, model, bodies, positions, at)
+    sections = _sections(scene, model, bodies, positions, at, alone=name in ONE_PAIR_ALONE)
     section_s = time.perf_counter() - t0
     points = face_points(case)
     flanks = Flanks.of(model)

@@ -7,9 +7,9 @@ loaded rotation's difference over the sections' elastic angle, both ways.
 
     python benchmarks/face_coupling.py [--layers N] [--only ITEM ...] [--out DIR]
 
-(--layers: element layers per hat of the coupling, 2 by default.) The helical item is
-left out: its 3D check holds three teeth a gear, and the coupling needs the one tooth
-pair's own load (docs/face.md).
+(--layers: element layers per hat of the coupling, 2 by default.) The three-tooth
+helical item is left out: its sections share a section's load between teeth, and the
+coupling needs each tooth's own; "helical-one-pair" is its check (docs/face.md).
 """
 
 from __future__ import annotations
@@ -27,7 +27,7 @@ REPO = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(REPO))
 sys.path.insert(0, str(REPO / "benchmarks"))
 
-from face_3d import ITEMS, THREADS, _section_load, _sections  # noqa: E402
+from face_3d import ITEMS, ONE_PAIR_ALONE, THREADS, _section_load, _sections  # noqa: E402
 
 from gearwear_ccx.ccx.solver import find_ccx  # noqa: E402
 from gearwear_ccx.common.progress import Reporter  # noqa: E402
@@ -73,9 +73,10 @@ def run_item(name: str, layers: int, out: Path) -> dict:
     t0 = time.perf_counter()
     coupling = coupling_for(case, span, out / name / "coupling", ccx, THREADS, layers)
     coupling_s = time.perf_counter() - t0
-    plain = _sections(scene, model, bodies, positions, at)
+    alone = name in ONE_PAIR_ALONE
+    plain = _sections(scene, model, bodies, positions, at, alone=alone)
     t1 = time.perf_counter()
-    coupled = _sections(scene, model, bodies, positions, at, coupling)
+    coupled = _sections(scene, model, bodies, positions, at, coupling, alone=alone)
     coupled_s = time.perf_counter() - t1
     result = []
     for row, a, b in zip(rows, plain, coupled, strict=True):
@@ -103,7 +104,7 @@ def main(argv: list[str] | None = None) -> int:
     args = ap.parse_args(argv)
     # not "helical": its 3D check holds three teeth a gear, and the coupling needs the
     # one-tooth-pair model (each tooth's own load)
-    names = args.only or ["aligned", "misaligned", "crowned"]
+    names = args.only or ["aligned", "misaligned", "crowned", "helical-one-pair"]
     out = {name: run_item(name, args.layers, args.out) for name in names}
     args.out.mkdir(parents=True, exist_ok=True)
     (args.out / "face_coupling.json").write_text(json.dumps(out, indent=1))

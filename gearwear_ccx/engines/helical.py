@@ -70,9 +70,11 @@ class Contacts:
 
 
 def contacts_at(g0_mm: float, points: FacePoints, geo: PairGeometry,
-                span_mm: tuple[float, float], one_pair_model: bool) -> Contacts:
+                span_mm: tuple[float, float], one_pair_model: bool,
+                pairs: tuple[int, ...] | None = None) -> Contacts:
     """The contacts with the middle of the face at ``g0_mm``; ``span_mm`` the range the
-    transverse curves cover (the pass's)."""
+    transverse curves cover (the pass's); ``pairs``: only these tooth pairs (of the
+    one-pair model; None: every pair that touches)."""
     g = g0_mm + points.z_mm * math.tan(geo.base_helix_angle_rad)
     pb = geo.pinion.base_pitch_mm
     lo, hi = span_mm
@@ -83,6 +85,8 @@ def contacts_at(g0_mm: float, points: FacePoints, geo: PairGeometry,
         return Contacts(index, (-k).astype(int), g - k * pb)
     found = []
     for k in range(math.floor((lo - g.max()) / pb), math.ceil((hi - g.min()) / pb) + 1):
+        if pairs is not None and k not in pairs:
+            continue
         gk = g + k * pb
         keep = (gk >= lo) & (gk <= hi)
         found.append((index[keep], np.full(int(keep.sum()), k), gk[keep]))
@@ -183,6 +187,9 @@ class HelicalSetting:
     points: FacePoints
     span_mm: tuple[float, float]
     one_pair_model: bool
+    # only these tooth pairs of the one-pair model (the 3D check of one tooth pair
+    # alone); None: every pair that touches
+    pairs: tuple[int, ...] | None = None
 
 
 def solve_helical_position(scene: Scene, bodies: CondensedBodies, grid: CurveGrid,
@@ -194,7 +201,7 @@ def solve_helical_position(scene: Scene, bodies: CondensedBodies, grid: CurveGri
     ``coupling``, the sections coupled by the teeth's 3D stiffness."""
     case, geo = scene.case, scene.geo
     contacts = contacts_at(g0_mm, setting.points, geo, setting.span_mm,
-                           setting.one_pair_model)
+                           setting.one_pair_model, setting.pairs)
     matrix = None if coupling is None else coupling.matrix(
         setting.points.z_mm[contacts.point], geo.pinion_radius_at(contacts.g_mm),
         geo.gear_radius_at(contacts.g_mm), setting.points.weight_mm[contacts.point],
@@ -256,13 +263,14 @@ def curve_grid(scene: Scene, bodies: CondensedBodies, flanks: Flanks,
 
 def face_on_grid(scene: Scene, bodies: CondensedBodies, grid: CurveGrid,
                  positions: list[Position], points: FacePoints, label: str = "face",
-                 coupling: FaceCoupling | None = None) -> list[FacePosition]:
+                 coupling: FaceCoupling | None = None, pairs: tuple[int, ...] | None = None
+                 ) -> list[FacePosition]:
     """The helical face (sections ``points``) with its middle at every position, on the
     pass's curves (extended in place where a section needs more torque); ``coupling``:
-    solve_helical_position."""
+    solve_helical_position; ``pairs``: HelicalSetting's."""
     case = scene.case
     setting = HelicalSetting(points, (float(grid.g_mm[0]), float(grid.g_mm[-1])),
-                             one_pair_model(case))
+                             one_pair_model(case), pairs)
     elastic = initial_angle_guess(case, scene.geo)
     out = [solve_helical_position(scene, bodies, grid, pos.g_mm, setting, elastic, label,
                                   coupling) for pos in positions]
