@@ -96,6 +96,24 @@ def run_item(name: str, layers: int, out: Path) -> dict:
             "coupled_sections_s": coupled_s, "positions": result}
 
 
+def render(records: dict) -> str:
+    """The markdown table of a run (3D over sections, as benchmarks/face_3d.md)."""
+    lines = ["| item | g / mm | sections | load, largest difference >= 3 mm from the ends "
+             "| at the ends | rotation, 3D - sections over the elastic angle |",
+             "|---|---|---|---|---|---|"]
+    for rec in records.values():
+        for row in rec["positions"]:
+            for kind in ("uncoupled", "coupled"):
+                e = row[kind]
+                lines.append(
+                    f"| {rec['name']} | {row['g_mm']:.3f} | {kind} | "
+                    f"{100 * e['largest_difference_inside']:.2f} % | "
+                    f"{100 * e['difference_at_ends'][0]:+.1f} / "
+                    f"{100 * e['difference_at_ends'][1]:+.1f} % | "
+                    f"{100 * e['rotation_difference_of_elastic']:+.2f} % |")
+    return "\n".join(lines) + "\n"
+
+
 def main(argv: list[str] | None = None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--layers", type=int, default=2, help="element layers per hat")
@@ -108,6 +126,7 @@ def main(argv: list[str] | None = None) -> int:
     out = {name: run_item(name, args.layers, args.out) for name in names}
     args.out.mkdir(parents=True, exist_ok=True)
     (args.out / "face_coupling.json").write_text(json.dumps(out, indent=1))
+    (args.out / "face_coupling.md").write_text(render(out))
     return 0
 
 
