@@ -7,9 +7,9 @@ loaded rotation's difference over the sections' elastic angle, both ways.
 
     python benchmarks/face_coupling.py [--layers N] [--only ITEM ...] [--out DIR]
 
-(--layers: element layers per hat of the coupling, 2 by default.) The three-tooth
-helical item is left out: its sections share a section's load between teeth, and the
-coupling needs each tooth's own; "helical-one-pair" is its check (docs/face.md).
+(--layers: element layers per hat of the coupling, 2 by default.) "helical-one-pair"
+checks the coupling on one helical tooth pair alone; "helical" (three teeth a gear) the
+teeth's shares of each section's load as the coupling takes them (docs/face.md).
 """
 
 from __future__ import annotations
@@ -120,9 +120,7 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--only", nargs="*", default=None)
     ap.add_argument("--out", type=Path, default=Path("face_coupling_runs"))
     args = ap.parse_args(argv)
-    # not "helical": its 3D check holds three teeth a gear, and the coupling needs the
-    # one-tooth-pair model (each tooth's own load)
-    names = args.only or ["aligned", "misaligned", "crowned", "helical-one-pair"]
+    names = args.only or ["aligned", "misaligned", "crowned", "helical-one-pair", "helical"]
     out = {name: run_item(name, args.layers, args.out) for name in names}
     args.out.mkdir(parents=True, exist_ok=True)
     (args.out / "face_coupling.json").write_text(json.dumps(out, indent=1))

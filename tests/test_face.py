@@ -150,8 +150,8 @@ def test_a_misaligned_face_balances_and_follows_iso(coarse_bodies):
     top = int(np.argmax(r.load_N_per_mm))
     flanks = Flanks.of(model)
     closing = closing_angle(scene, flanks, pos.roll_rad)
-    angle, _ = _solve_at(scene, bodies, pos, closing, r.load_N_per_mm[top] * rb,
-                         r.angle_rad - closing, "check")
+    angle = _solve_at(scene, bodies, pos, closing, r.load_N_per_mm[top] * rb,
+                      r.angle_rad - closing, "check").angle_rad
     expected = r.angle_rad - points.gap_mm[top] / rb
     assert abs(angle - expected) < 0.01 * (expected - closing)
 

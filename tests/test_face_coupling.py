@@ -91,3 +91,23 @@ def test_the_coarse_seeds_coupling_from_its_3d_stiffness(tmp_path):
     inside = np.abs(body.z_mm) <= 0.5 * case.face_width_mm - 3.0 + 1e-9
     assert np.allclose(approach[1][inside], approach[2][inside], rtol=0.03)
     assert width @ approach[1] == pytest.approx(width @ approach[2], rel=0.03)
+
+
+def test_the_teeth_of_a_contact_follow_the_curves_shares():
+    """A curve of a three-tooth model: a contact's teeth take the curve's shares at the
+    contact's torque (linear between its solves), each at g + offset p_bt, and a tooth
+    pair is the contact's pair plus the tooth's offset (NaN: never loaded, share 0)."""
+    from gearwear_ccx.engines.face_coupling import SectionTerms, contact_teeth
+
+    angles = np.array([0.0, 1e-3, 2e-3, 3e-3])
+    share = np.array([[0.0, 1.0, 0.0], [0.2, 0.8, 0.0], [0.4, 0.6, 0.0]])
+    curve = TorqueCurve(angles, np.array([0.0, 10.0, 20.0, 30.0]), np.zeros(4), share,
+                        np.array([-1.0, 0.0, np.nan]))
+    terms = SectionTerms(np.array([0, 1, 0, 1]), np.zeros(4, dtype=int),
+                         np.array([1.0, 0.3, 0.0, 0.7]), np.zeros(4), np.ones(4))
+    got_share, tooth, g = contact_teeth([curve], terms, np.array([15.0, 25.0]),
+                                        np.array([14.0, 15.0]), np.array([0, -1]), 8.0)
+    assert np.allclose(got_share, [[0.1, 0.9, 0.0], [0.3, 0.7, 0.0]])
+    assert np.array_equal(tooth, [[-1, 0, 0], [-2, -1, -1]])
+    assert np.allclose(g, [[6.0, 14.0, 14.0], [7.0, 15.0, 15.0]])
+    assert np.allclose(got_share.sum(axis=1), 1.0)

@@ -37,7 +37,7 @@ from ..model.positions import Position, initial_angle_guess, torque_per_width
 from ..wear.scene import ContactModel, Scene
 from .condensed import START_MARGIN, CondensedBodies, placement
 from .contact import ContactProblem, solve_contact
-from .face_coupling import FaceCoupling, SectionTerms, coupled_torques
+from .face_coupling import FaceCoupling, SectionTerms, contact_teeth, coupled_torques
 from .fields import Flanks, closing_angle
 from .flank_faces import nodal_pressure
 
@@ -84,6 +84,12 @@ class TorqueCurve:
     angle_rad: np.ndarray  # increasing; the first is the closing angle
     torque_Nmm_per_mm: np.ndarray  # 0 first
     p_max_MPa: np.ndarray
+    # with neighbouring teeth in the model: per solve (the rows after the closing one)
+    # each pinion tooth's share of the normal force, and each tooth's place along the
+    # path in base pitches from the position's contact (NaN: never loaded)
+    tooth_share: np.ndarray | None = None
+    tooth_offset: np.ndarray | None = None
+    solved: tuple = ()  # the solves it was made of (what an extension appends to)
 
     @cached_property
     def _torque_spline(self) -> PchipInterpolator:
@@ -118,21 +124,60 @@ class TorqueCurve:
         out = np.where(x > a[-1], slope, inside)
         return np.where(x <= a[0], 0.0, out)
 
+    def shares_at(self, torque: np.ndarray) -> np.ndarray:
+        """(n, teeth) each tooth's share at torques per mm (linear in the torque; a
+        curve of one tooth pair: all on it)."""
+        torque = np.atleast_1d(np.asarray(torque, dtype=float))
+        if self.tooth_share is None:
+            return np.ones((len(torque), 1))
+        t = self.torque_Nmm_per_mm[1:]
+        return np.column_stack([np.interp(torque, t, c) for c in self.tooth_share.T])
+
     def p_max_at(self, torque: np.ndarray) -> np.ndarray:
         """The largest contact pressure at a torque per mm (interpolated in the torque)."""
         return self._peak_spline(np.clip(torque, 0.0, self.torque_Nmm_per_mm[-1]))
 
 
+@dataclass(frozen=True)
+class _Solved:
+    """One transverse solve: the rotation, the largest pressure and, with neighbouring
+    teeth in the model, each pinion tooth's share of the normal force and its place
+    along the path (in base pitches from the position's contact; NaN: unloaded)."""
+
+    angle_rad: float
+    p_max_MPa: float
+    tooth_share: np.ndarray | None
+    tooth_offset: np.ndarray | None
+
+
+def _tooth_loads(scene: Scene, bodies: CondensedBodies, force: np.ndarray, g_mm: float
+                 ) -> tuple[np.ndarray | None, np.ndarray | None]:
+    chains = int(bodies.slave_chain.max()) + 1
+    if chains == 1:
+        return None, None
+    f = np.hypot(*force.T)
+    r = np.hypot(*bodies.slave.xy.T)  # the pinion's centre is its frame's origin
+    load = np.bincount(bodies.slave_chain, f, minlength=chains)
+    moment = np.bincount(bodies.slave_chain, f * r, minlength=chains)
+    loaded = load > 1e-9 * max(float(load.sum()), 1e-300)
+    radius = np.where(loaded, moment / np.where(loaded, load, 1.0), np.nan)
+    g = np.where(loaded, scene.geo.g_at_pinion_radius(np.nan_to_num(radius, nan=1.0)),
+                 np.nan)
+    offset = np.round((g - g_mm) / scene.geo.pinion.base_pitch_mm)
+    return load / max(float(load.sum()), 1e-300), offset
+
+
 def _solve_at(scene: Scene, bodies: CondensedBodies, pos: Position, closing: float,
-              torque: float, elastic_guess: float, where: str) -> tuple[float, float]:
-    """(rotation, largest pressure) of the transverse model at ``torque`` per mm."""
+              torque: float, elastic_guess: float, where: str) -> _Solved:
+    """The transverse model at ``torque`` per mm."""
     problem = ContactProblem(bodies.slave, bodies.master, placement(scene, pos.roll_rad),
                              torque, scene.case.wear.contact_stiffness_N_per_mm3,
                              scene.geo.pinion.base_radius_mm)
     sol = solve_contact(problem, closing + START_MARGIN * max(elastic_guess, 0.0), where,
                         closing_rad=closing)
     p = nodal_pressure(sol.slave_force, bodies.slave.normals, bodies.weights)
-    return sol.angle_rad, float(np.max(p, initial=0.0))
+    share, offset = _tooth_loads(scene, bodies, sol.slave_force, pos.g_mm)
+    return _Solved(sol.angle_rad, float(np.max(p, initial=0.0)), share, offset)
 
 
 def torque_curve(scene: Scene, bodies: CondensedBodies, flanks: Flanks, pos: Position,
@@ -141,23 +186,30 @@ def torque_curve(scene: Scene, bodies: CondensedBodies, flanks: Flanks, pos: Pos
     """The transverse model solved at ``scales`` times ``mean_torque`` per mm (the
     elastic angle guessed from the mean torque's ``elastic_guess``, proportionally)."""
     closing = closing_angle(scene, flanks, pos.roll_rad)
-    angles, torques, peaks = [closing], [0.0], [0.0]
+    torques, solved = [0.0], []
     for s in scales:
         where = f"{label}, g = {pos.g_mm:.3f} mm, {s:g} x the mean torque"
-        angle, p_max = _solve_at(scene, bodies, pos, closing, s * mean_torque,
-                                 s * elastic_guess, where)
-        angles.append(angle)
+        solved.append(_solve_at(scene, bodies, pos, closing, s * mean_torque,
+                                s * elastic_guess, where))
         torques.append(s * mean_torque)
-        peaks.append(p_max)
-    return _checked_curve(angles, torques, peaks, pos, label)
+    return _checked_curve(closing, torques, solved, pos, label)
 
 
-def _checked_curve(angles, torques, peaks, pos: Position, label: str) -> TorqueCurve:
-    a = np.asarray(angles, dtype=float)
+def _checked_curve(closing: float, torques: list[float], solved: list[_Solved],
+                   pos: Position, label: str) -> TorqueCurve:
+    a = np.array([closing, *(x.angle_rad for x in solved)])
     if np.any(np.diff(a) <= 0.0):
         raise ContactSolveError(f"{label}, g = {pos.g_mm:.3f} mm: the transverse model's "
                                 "rotation does not grow with its torque; refine the mesh")
-    return TorqueCurve(a, np.asarray(torques, dtype=float), np.asarray(peaks, dtype=float))
+    peaks = np.array([0.0, *(x.p_max_MPa for x in solved)])
+    if solved[0].tooth_share is None:
+        return TorqueCurve(a, np.asarray(torques, dtype=float), peaks, solved=tuple(solved))
+    share = np.vstack([x.tooth_share for x in solved])
+    offsets = np.vstack([x.tooth_offset for x in solved])
+    offset = np.array([np.nan if np.all(np.isnan(c)) else np.nanmedian(c)
+                       for c in offsets.T])
+    return TorqueCurve(a, np.asarray(torques, dtype=float), peaks, share, offset,
+                       tuple(solved))
 
 
 def extended_curve(curve: TorqueCurve, scene: Scene, bodies: CondensedBodies,
@@ -168,10 +220,10 @@ def extended_curve(curve: TorqueCurve, scene: Scene, bodies: CondensedBodies,
     closing = float(curve.angle_rad[0])
     last = float(curve.torque_Nmm_per_mm[-1])
     guess = max(elastic_guess, (curve.angle_rad[-1] - closing) * torque / last)
-    angle, p_max = _solve_at(scene, bodies, pos, closing, torque, guess,
-                             f"{label}, g = {pos.g_mm:.3f} mm, {torque:.4g} N mm per mm")
-    return _checked_curve([*curve.angle_rad, angle], [*curve.torque_Nmm_per_mm, torque],
-                          [*curve.p_max_MPa, p_max], pos, label)
+    solved = _solve_at(scene, bodies, pos, closing, torque, guess,
+                       f"{label}, g = {pos.g_mm:.3f} mm, {torque:.4g} N mm per mm")
+    return _checked_curve(closing, [*curve.torque_Nmm_per_mm, torque],
+                          [*curve.solved, solved], pos, label)
 
 
 def share_rotation(curve: TorqueCurve, points: FacePoints, total_torque_Nmm: float,
@@ -205,9 +257,9 @@ class FacePosition:
     point_index: np.ndarray | None = None  # None: contact i is point i
     pair: np.ndarray | None = None
     contact_g_mm: np.ndarray | None = None
-    # a spur pair's coupled sections: FaceCoupling.matrix at this position (the run-in
+    # a spur pair's coupled sections: spur_coupling's at this position (the run-in
     # solves the worn gaps with it); None: uncoupled
-    coupling_matrix: np.ndarray | None = None
+    coupling: object = None
 
     def contact_points(self, points: FacePoints) -> np.ndarray:
         """Each contact's point across the face (its index into ``points``)."""
@@ -230,31 +282,44 @@ class FacePosition:
 
 
 def face_torques(curve: TorqueCurve, points: FacePoints, total_Nmm: float,
-                 base_radius_mm: float, coupling_matrix: np.ndarray | None = None,
-                 where: str = "face") -> tuple[float, np.ndarray]:
+                 base_radius_mm: float, coupling=None, where: str = "face"
+                 ) -> tuple[float, np.ndarray]:
     """(the common rotation, each point's torque per mm) of the spur sections with
-    their gaps on ``curve``; ``coupling_matrix`` (FaceCoupling.matrix): coupled."""
+    their gaps on ``curve``; ``coupling`` (spur_coupling's): coupled."""
     theta = share_rotation(curve, points, total_Nmm, base_radius_mm)
     torque = curve.torque_at(theta - points.gap_mm / base_radius_mm)
-    if coupling_matrix is None:
+    if coupling is None:
         return theta, torque
-    n = len(points.z_mm)
-    terms = SectionTerms(np.arange(n), np.zeros(n, dtype=int), np.ones(n),
-                         -points.gap_mm / base_radius_mm, points.weight_mm)
-    sol = coupled_torques([curve], terms, coupling_matrix, total_Nmm, base_radius_mm,
-                          theta, torque, where)
+    sol = coupled_torques([curve], _spur_terms(points, base_radius_mm), coupling, total_Nmm,
+                          base_radius_mm, theta, torque, where)
     return sol.angle_rad, sol.torque_Nmm_per_mm
 
 
-def spur_coupling_matrix(scene: Scene, coupling: FaceCoupling | None, points: FacePoints,
-                         g_mm: float) -> np.ndarray | None:
-    """The spur sections' coupling at a position (every point touches at ``g_mm``)."""
+def _spur_terms(points: FacePoints, base_radius_mm: float) -> SectionTerms:
+    n = len(points.z_mm)
+    return SectionTerms(np.arange(n), np.zeros(n, dtype=int), np.ones(n),
+                        -points.gap_mm / base_radius_mm, points.weight_mm)
+
+
+def spur_coupling(scene: Scene, coupling: FaceCoupling | None, points: FacePoints,
+                  g_mm: float, curve: TorqueCurve):
+    """The spur sections' coupling at a position (every point touches at ``g_mm``): its
+    matrix; with neighbouring teeth in the model, the function giving it at the points'
+    torques (each tooth's share moves with the load); None uncoupled."""
     if coupling is None:
         return None
     geo, n = scene.geo, len(points.z_mm)
+    terms = _spur_terms(points, geo.pinion.base_radius_mm)
     g = np.full(n, g_mm)
-    return coupling.matrix(points.z_mm, geo.pinion_radius_at(g), geo.gear_radius_at(g),
-                           points.weight_mm, np.zeros(n, dtype=int))
+    pair = np.zeros(n, dtype=int)
+
+    def at(torque: np.ndarray) -> np.ndarray:
+        share, tooth, g_teeth = contact_teeth([curve], terms, torque, g, pair,
+                                              geo.pinion.base_pitch_mm)
+        return coupling.matrix(points.z_mm, geo.pinion_radius_at(g_teeth),
+                               geo.gear_radius_at(g_teeth), points.weight_mm, tooth, share)
+
+    return at if curve.tooth_share is not None else at(np.zeros(n))
 
 
 def solve_face_position(scene: Scene, bodies: CondensedBodies, flanks: Flanks,
@@ -267,8 +332,8 @@ def solve_face_position(scene: Scene, bodies: CondensedBodies, flanks: Flanks,
     mean = torque_per_width(case, scene.geo, pos.g_mm)
     total = mean * case.face_width_mm
     curve = torque_curve(scene, bodies, flanks, pos, mean, elastic_guess, label)
-    matrix = spur_coupling_matrix(scene, coupling, points, pos.g_mm)
     while True:
+        matrix = spur_coupling(scene, coupling, points, pos.g_mm, curve)
         theta, torque = face_torques(curve, points, total, rb, matrix,
                                      f"{label}, g = {pos.g_mm:.3f} mm")
         if torque.max() <= curve.torque_Nmm_per_mm[-1]:
@@ -276,7 +341,7 @@ def solve_face_position(scene: Scene, bodies: CondensedBodies, flanks: Flanks,
         curve = extended_curve(curve, scene, bodies, pos, 1.5 * float(torque.max()),
                                elastic_guess, label)
     return FacePosition(pos.g_mm, theta, total, torque / rb, curve.p_max_at(torque), curve,
-                        coupling_matrix=matrix)
+                        coupling=matrix)
 
 
 def face_pass(scene: Scene, model: ContactModel, bodies: CondensedBodies,
@@ -330,4 +395,4 @@ def secant_stiffness(result: FacePosition, case: Case, base_radius_mm: float) ->
 
 __all__ = ["FacePoints", "FacePosition", "TorqueCurve", "extended_curve", "face_gap_mm",
            "face_pass", "face_points", "face_table", "face_torques", "secant_stiffness",
-           "share_rotation", "solve_face_position", "spur_coupling_matrix", "torque_curve"]
+           "share_rotation", "solve_face_position", "spur_coupling", "torque_curve"]

@@ -60,6 +60,9 @@ LAYERS_PER_HAT = 2
 # Newton on the coupled sections: the torque residual's share of the mean torque
 COUPLED_TOLERANCE = 1.0e-10
 MAX_NEWTON_STEPS = 60
+# with neighbouring teeth: rounds of the teeth's shares, and when the torques hold still
+MAX_SHARE_ROUNDS = 30
+SHARE_TOLERANCE = 1.0e-9
 
 
 @dataclass(frozen=True)
@@ -103,17 +106,29 @@ class FaceCoupling:
     wall_s: float
 
     def matrix(self, z_mm: np.ndarray, pinion_radius_mm: np.ndarray,
-               gear_radius_mm: np.ndarray, width_mm: np.ndarray, pair: np.ndarray
-               ) -> np.ndarray:
+               gear_radius_mm: np.ndarray, width_mm: np.ndarray, tooth: np.ndarray,
+               share: np.ndarray | None = None) -> np.ndarray:
         """(n, n) extra approach (mm) at contact c per N/mm of load at contact d (over
-        its width): contacts of different tooth pairs do not couple."""
-        out = np.zeros((len(z_mm), len(z_mm)))
+        its width). Per contact (rows) and tooth touching there (columns, or one
+        column): the radii on each body, which tooth pair it is (teeth of different
+        pairs do not couple) and its share of the contact's load (default: all)."""
+        z = np.asarray(z_mm, dtype=float)
+        r_p = np.atleast_2d(np.asarray(pinion_radius_mm, dtype=float).T).T
+        r_g = np.atleast_2d(np.asarray(gear_radius_mm, dtype=float).T).T
+        tooth = np.atleast_2d(np.asarray(tooth).T).T
+        share = np.ones(r_p.shape) if share is None else np.atleast_2d(
+            np.asarray(share, dtype=float).T).T
+        n, q = r_p.shape
+        sub_z = np.repeat(z, q)
+        same = tooth.ravel()[:, None] == tooth.ravel()[None, :]
+        gather = np.zeros((n, n * q))  # contact <- its teeth, by their shares
+        gather[np.repeat(np.arange(n), q), np.arange(n * q)] = share.ravel()
+        sub = np.zeros((n * q, n * q))
         for body in self.bodies:
-            radius = pinion_radius_mm if body.role == "pinion" else gear_radius_mm
-            w = body.spread(z_mm, radius)
-            out += w @ body.extra_mm_per_N @ w.T
-        same = np.asarray(pair)[:, None] == np.asarray(pair)[None, :]
-        return out * same * np.asarray(width_mm)[None, :]
+            radius = r_p if body.role == "pinion" else r_g
+            w = body.spread(sub_z, radius.ravel())
+            sub += w @ body.extra_mm_per_N @ w.T
+        return gather @ (sub * same) @ gather.T * np.asarray(width_mm)[None, :]
 
 
 @dataclass(frozen=True)
@@ -272,9 +287,11 @@ def coupling_hats(case: Case) -> int:
 def coupling_case(case: Case) -> Case:
     """The case meshed for the coupling: the 3D correction is the tooth body's, smooth
     along the flank, so its flank elements are ``COUPLING_SIZE_MODULES`` of the normal
-    module (the case's, where finer is asked for nowhere)."""
+    module (the case's, where finer is asked for nowhere); one tooth a gear (teeth do
+    not couple: the rim is held), whatever the case's model holds."""
     size = max(case.mesh.contact_size_mm, COUPLING_SIZE_MODULES * case.pair.module_mm)
-    return replace(case, mesh=replace(case.mesh, contact_size_mm=size))
+    return replace(case, mesh=replace(case.mesh, contact_size_mm=size, pinion_teeth=1,
+                                      gear_teeth=1))
 
 
 def coupling_for(case: Case, g_span_mm: tuple[float, float], work: Path, ccx: CcxInfo,
@@ -351,9 +368,34 @@ def _evaluate(curves, terms: SectionTerms, angles: np.ndarray, n: int
             np.bincount(terms.contact, terms.blend * slope, minlength=n))
 
 
-def coupled_torques(curves, terms: SectionTerms, coupling_mm_per_N_per_mm: np.ndarray,
-                    pinion_torque_Nmm: float, base_radius_mm: float, start_angle_rad: float,
-                    start_torque: np.ndarray, where: str) -> CoupledSolution:
+def coupled_torques(curves, terms: SectionTerms, coupling, pinion_torque_Nmm: float,
+                    base_radius_mm: float, start_angle_rad: float, start_torque: np.ndarray,
+                    where: str) -> CoupledSolution:
+    """The coupled sections from their uncoupled solution. ``coupling``: the matrix
+    (FaceCoupling.matrix), or a function giving it at the contacts' torques per mm (with
+    neighbouring teeth in the model a tooth's share of a contact moves with its load):
+    then Newton runs again on the matrix at its solution until the torques hold still."""
+    if isinstance(coupling, np.ndarray):
+        return _newton(curves, terms, coupling, pinion_torque_Nmm, base_radius_mm,
+                       start_angle_rad, start_torque, where)
+    theta, tau = start_angle_rad, np.asarray(start_torque, dtype=float)
+    scale = pinion_torque_Nmm / max(float(terms.contact_shares(len(tau)).sum()), 1e-300)
+    for _ in range(MAX_SHARE_ROUNDS):
+        sol = _newton(curves, terms, coupling(tau), pinion_torque_Nmm, base_radius_mm,
+                      theta, tau, where)
+        moved = float(np.max(np.abs(sol.torque_Nmm_per_mm - tau)))
+        theta, tau = sol.angle_rad, sol.torque_Nmm_per_mm
+        if moved <= SHARE_TOLERANCE * scale:
+            return sol
+    raise ContactSolveError(f"{where}: the teeth's shares of the coupled sections did not "
+                            f"settle in {MAX_SHARE_ROUNDS} rounds (last change "
+                            f"{moved / scale:.2e} of the mean torque); set [mesh] "
+                            "face_coupling = \"none\" to use uncoupled sections")
+
+
+def _newton(curves, terms: SectionTerms, coupling_mm_per_N_per_mm: np.ndarray,
+            pinion_torque_Nmm: float, base_radius_mm: float, start_angle_rad: float,
+            start_torque: np.ndarray, where: str) -> CoupledSolution:
     """Newton on the contacts' torques per mm tau and the common rotation theta:
     tau_c = sum_t b_t T_t(theta + o_t - (M tau / r_b1)_c / r_b1), sum_c s_c tau_c = T."""
     n = len(start_torque)
@@ -390,6 +432,30 @@ def coupled_torques(curves, terms: SectionTerms, coupling_mm_per_N_per_mm: np.nd
                             "[mesh] face_coupling = \"none\" to use uncoupled sections")
 
 
+def contact_teeth(curves, terms: SectionTerms, torque: np.ndarray, g_mm: np.ndarray,
+                  pair: np.ndarray, base_pitch_mm: float
+                  ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """(share, tooth, g) per contact and pinion tooth of its curve (its heavier term's):
+    each tooth's share of the contact's load at its torque, which tooth pair it is
+    (the contact's pair plus the tooth's place in the model), and the g it touches at."""
+    n = len(torque)
+    main = np.zeros(n, dtype=int)
+    weight = np.full(n, -1.0)
+    for t, (c, b) in enumerate(zip(terms.contact, terms.blend, strict=True)):
+        if b > weight[c]:
+            main[c], weight[c] = t, b
+    rows = [curves[terms.curve[main[c]]] for c in range(n)]
+    teeth = max(1 if r.tooth_offset is None else len(r.tooth_offset) for r in rows)
+    share, tooth, g = np.zeros((n, teeth)), np.zeros((n, teeth), dtype=int), np.zeros((n, teeth))
+    for c, curve in enumerate(rows):
+        offset = (np.zeros(1) if curve.tooth_offset is None
+                  else np.nan_to_num(curve.tooth_offset, nan=0.0))
+        share[c, :len(offset)] = curve.shares_at(np.array([torque[c]]))[0]
+        tooth[c, :len(offset)] = offset.astype(int) + int(pair[c])
+        g[c, :len(offset)] = g_mm[c] + offset * base_pitch_mm
+    return share, tooth, g
+
+
 __all__ = ["BodyCoupling", "CoupledSolution", "FaceCoupling", "SectionTerms",
-           "body_coupling", "coupled_torques", "coupling_case", "coupling_for", "coupling_hats",
-           "face_coupling", "profile_radii"]
+           "body_coupling", "contact_teeth", "coupled_torques", "coupling_case",
+           "coupling_for", "coupling_hats", "face_coupling", "profile_radii"]

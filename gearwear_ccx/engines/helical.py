@@ -51,7 +51,7 @@ from .face import (
     face_points,
     torque_curve,
 )
-from .face_coupling import FaceCoupling, SectionTerms, coupled_torques
+from .face_coupling import FaceCoupling, SectionTerms, contact_teeth, coupled_torques
 from .fields import Flanks
 
 # a contact carrying less than this share of the mean load per unit length is unloaded
@@ -202,15 +202,12 @@ def solve_helical_position(scene: Scene, bodies: CondensedBodies, grid: CurveGri
     case, geo = scene.case, scene.geo
     contacts = contacts_at(g0_mm, setting.points, geo, setting.span_mm,
                            setting.one_pair_model, setting.pairs)
-    matrix = None if coupling is None else coupling.matrix(
-        setting.points.z_mm[contacts.point], geo.pinion_radius_at(contacts.g_mm),
-        geo.gear_radius_at(contacts.g_mm), setting.points.weight_mm[contacts.point],
-        contacts.pair)
     while True:
         terms = _terms(grid, contacts, setting.points, geo, case.wear.friction_coefficient)
         theta = shared_rotation(grid, terms, case.torque_Nmm)
         angles = theta + terms.offset_rad
-        if matrix is not None:
+        if coupling is not None:
+            matrix = _coupling_at(coupling, grid, terms, contacts, setting.points, geo)
             start = np.bincount(terms.contact, terms.blend * _term_torques(grid, terms, angles),
                                 minlength=len(contacts.g_mm))
             sol = coupled_torques(grid.curves, terms, matrix, case.torque_Nmm,
@@ -226,6 +223,24 @@ def solve_helical_position(scene: Scene, bodies: CondensedBodies, grid: CurveGri
                                             1.5 * torque, elastic_guess, label)
     return _position(grid, terms, contacts, g0_mm, theta, angles, case.torque_Nmm,
                      geo.pinion.base_radius_mm)
+
+
+def _coupling_at(coupling: FaceCoupling, grid: CurveGrid, terms: SectionTerms,
+                 contacts: Contacts, points: FacePoints, geo: PairGeometry):
+    """The contacts' coupling matrix; with neighbouring teeth in the model, the function
+    giving it at the contacts' torques (each tooth's share moves with the load)."""
+    z = points.z_mm[contacts.point]
+    width = points.weight_mm[contacts.point]
+
+    def at(torque: np.ndarray) -> np.ndarray:
+        share, tooth, g = contact_teeth(grid.curves, terms, torque, contacts.g_mm,
+                                        contacts.pair, geo.pinion.base_pitch_mm)
+        return coupling.matrix(z, geo.pinion_radius_at(g), geo.gear_radius_at(g), width,
+                               tooth, share)
+
+    if all(c.tooth_share is None for c in grid.curves):
+        return at(np.zeros(len(contacts.g_mm)))
+    return at
 
 
 def _position(grid: CurveGrid, terms: SectionTerms, contacts: Contacts, g0_mm: float,

@@ -217,16 +217,12 @@ def _coupling(case: Case, positions, work: Path, ccx: CcxInfo, threads: int
     the model can take it, and face.json's record of it."""
     if case.mesh.face_coupling == "none":
         return None, {"kind": "none", "why": "[mesh] face_coupling = \"none\""}
-    if not one_pair_model(case):
-        return None, {"kind": "none", "why": (
-            "the model holds neighbouring teeth: their curves share a section's load "
-            "between teeth, and the coupling needs each tooth's own (one tooth pair: "
-            "[mesh] pinion_teeth = gear_teeth = 1)")}
     coupling = coupling_for(case, (positions[0].g_mm, positions[-1].g_mm), work, ccx,
                             threads)
     body = coupling.bodies[0]
     return coupling, {
         "kind": "3d", "bodies": [b.role for b in coupling.bodies],
+        "teeth_shared": not one_pair_model(case),
         "hats_across_face": len(body.z_mm), "layers": coupling.layers,
         "profile_points": len(body.radius_mm),
         "flank_element_mm": coupling_case(case).mesh.contact_size_mm,

@@ -98,7 +98,7 @@ def _loads(unworn: list[FacePosition], points: FacePoints, gap_mm: np.ndarray,
     for p, r in enumerate(unworn):
         section = replace(points, gap_mm=gap_mm[p])
         _, torque = face_torques(r.curve, section, r.torque_Nmm, base_radius_mm,
-                                 r.coupling_matrix, f"run-in, g = {r.g_mm:.3f} mm")
+                                 r.coupling, f"run-in, g = {r.g_mm:.3f} mm")
         ratios.append(torque * points.weight_mm.sum() / r.torque_Nmm)
     return np.asarray(ratios)
 
