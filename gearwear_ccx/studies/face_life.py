@@ -12,10 +12,10 @@ the path, and the difference from the mean opens its gap: the gap correction. Th
 sections' loads are found again (engines/face.py, on the unworn mesh's torque curves:
 the wear changes the gap much more than the stiffness) in sub-steps small against the
 gap that makes the load uneven, each integrated as a linear spring's exponential evening
-(exact for linear springs whatever the step), so the load moves as the wear evens it.
-What this
-leaves out: the wear's effect on the tooth's stiffness, the pressure law of a k_w that
-changes with pressure (refused), and shear across the face between the sections.
+(exact for linear springs whatever the step), so the load moves as the wear evens it;
+coupled sections (engines/face_coupling.py) keep their coupling in every sub-step. What
+this leaves out: the wear's effect on the tooth's stiffness, and the pressure law of a
+k_w that changes with pressure (refused).
 """
 
 from __future__ import annotations
