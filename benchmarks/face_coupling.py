@@ -6,6 +6,7 @@ length, largest difference inside (at least 3 mm from the ends) and at the ends,
 loaded rotation's difference over the sections' elastic angle, both ways.
 
     python benchmarks/face_coupling.py [--layers N] [--only ITEM ...] [--out DIR]
+    python benchmarks/face_coupling.py --smoke --out DIR  # coarse, its own 3D check
 
 (--layers: element layers per hat of the coupling, 2 by default.) "helical-one-pair"
 checks the coupling on one helical tooth pair alone; "helical" (three teeth a gear) the
@@ -33,7 +34,9 @@ from gearwear_ccx.ccx.solver import find_ccx  # noqa: E402
 from gearwear_ccx.common.progress import Reporter  # noqa: E402
 from gearwear_ccx.engines.condensed import CondensedEngine  # noqa: E402
 from gearwear_ccx.engines.face import face_points  # noqa: E402
+from gearwear_ccx.engines.face_3d import solve_3d_position  # noqa: E402
 from gearwear_ccx.engines.face_coupling import coupling_for  # noqa: E402
+from gearwear_ccx.engines.fields import Flanks, closing_angle  # noqa: E402
 from gearwear_ccx.engines.seam import PassSettings  # noqa: E402
 from gearwear_ccx.model.positions import pass_positions  # noqa: E402
 from gearwear_ccx.wear.scene import build_scene  # noqa: E402
@@ -56,10 +59,25 @@ def _against(stored: dict, section, points) -> dict:
                       / (section.angle_rad - stored["closing_rad"]))}
 
 
-def run_item(name: str, layers: int, out: Path) -> dict:
-    stored = json.loads((REPO / "benchmarks" / "face_3d.json").read_text())[name]
-    make = ITEMS[name][0]
-    case = make(False)
+def _stored(name: str) -> dict:
+    return json.loads((REPO / "benchmarks" / "face_3d.json").read_text())[name]
+
+
+def _solved_3d(scene, model, bodies, positions, at: int, layers: int, work: Path, ccx
+               ) -> dict:
+    """The smoke's own 3D check at one position (benchmarks/face_3d.py's record)."""
+    section = _sections(scene, model, bodies, positions, [at])[0]
+    pos = positions[at]
+    res = solve_3d_position(scene, model, pos, layers, section.angle_rad, work, ccx,
+                            THREADS)
+    return {"positions": [{
+        "position": pos.index, "g_mm": pos.g_mm, "hold_z": False, "z_mm": res.z_mm.tolist(),
+        "load_3d_N_per_mm": res.load_N_per_mm.tolist(), "rotation_3d_rad": res.angle_rad,
+        "closing_rad": closing_angle(scene, Flanks.of(model), pos.roll_rad)}]}
+
+
+def run_item(name: str, layers: int, out: Path, smoke: bool = False) -> dict:
+    case = ITEMS[name][0](smoke)
     scene, pair, _ = build_scene(case)
     model = pair.model(scene)
     ccx = find_ccx(None, os.environ)
@@ -67,6 +85,8 @@ def run_item(name: str, layers: int, out: Path) -> dict:
         scene, model, out / name / "stiffness", PassSettings(threads=THREADS), "the mesh")
     positions = pass_positions(case, scene.geo, 0.0)
     span = (positions[0].g_mm, positions[-1].g_mm)
+    stored = (_solved_3d(scene, model, bodies, positions, len(positions) // 2, 5,
+                         out / name / "3d", ccx) if smoke else _stored(name))
     rows = [p for p in stored["positions"] if not p["hold_z"]]
     at = [int(p["position"]) for p in rows]
     points = face_points(case)
@@ -119,7 +139,15 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--layers", type=int, default=2, help="element layers per hat")
     ap.add_argument("--only", nargs="*", default=None)
     ap.add_argument("--out", type=Path, default=Path("face_coupling_runs"))
+    ap.add_argument("--smoke", action="store_true",
+                    help="coarse misaligned seed, one position, its own 3D check (5 layers)")
     args = ap.parse_args(argv)
+    if args.smoke:
+        out = {"misaligned": run_item("misaligned", 1, args.out, smoke=True)}
+        args.out.mkdir(parents=True, exist_ok=True)
+        (args.out / "face_coupling.json").write_text(json.dumps(out, indent=1))
+        (args.out / "face_coupling.md").write_text(render(out))
+        return 0
     names = args.only or ["aligned", "misaligned", "crowned", "helical-one-pair", "helical"]
     out = {name: run_item(name, args.layers, args.out) for name in names}
     args.out.mkdir(parents=True, exist_ok=True)

@@ -168,6 +168,17 @@ def check_face_3d(out: Path) -> None:
     assert (out / "face_3d_check.png").stat().st_size > 10_000
 
 
+def check_face_coupling(out: Path) -> None:
+    (rec,) = _json(out / "face_coupling.json").values()
+    (row,) = rec["positions"]
+    plain, coupled = row["uncoupled"], row["coupled"]
+    # the coupled sections turn as the 3D body, the uncoupled ones short of it
+    assert abs(coupled["rotation_difference_of_elastic"]) < 0.01
+    assert plain["rotation_difference_of_elastic"] > 0.02
+    assert coupled["largest_difference_inside"] < 0.05
+    assert (out / "face_coupling.md").read_text().count("| misaligned |") == 2
+
+
 def check_fine_mesh_cost(out: Path) -> None:
     data = _json(out / "fine_mesh_cost.json")
     (cond,) = data["condensation"]
@@ -194,6 +205,7 @@ SCRIPTS = [
     pytest.param("condensed_vs_positions", check_condensed_vs_positions,
                  id="condensed_vs_positions"),
     pytest.param("face_3d", check_face_3d, id="face_3d"),
+    pytest.param("face_coupling", check_face_coupling, id="face_coupling"),
     pytest.param("fine_mesh_cost", check_fine_mesh_cost, marks=SLOW, id="fine_mesh_cost"),
     pytest.param("hard_cases", check_hard_cases, id="hard_cases"),
     pytest.param("life", check_life, id="life"),

@@ -261,12 +261,49 @@ def test_operation_with_a_helix_is_refused():
         parse_case(data)
 
 
-def test_run_in_refuses_a_helix():
+def test_the_helical_run_in_needs_one_tooth_pair():
+    """A helical pair's run-in follows each point of the flank: with neighbouring teeth
+    in the model (whose curves share a section's load between teeth) it is refused,
+    naming the keys; with one tooth pair it is taken."""
     from gearwear_ccx.studies.face_life import check_run_in
 
-    case, _ = _helical(10.0)
-    with pytest.raises(InputError, match="helix_angle_deg"):
+    case, _ = _helical(10.0, pinion_teeth=3, gear_teeth=3)
+    with pytest.raises(InputError, match="pinion_teeth"):
         check_run_in(case)
+    check_run_in(_helical(10.0)[0])
+
+
+@pytest.mark.ccx
+def test_gearwear_face_runs_in_a_helical_pair(tmp_path):
+    """`gearwear face --run-in` on the coarse seed made helical (15 degrees), aligned:
+    the transverse section's life runs into DIR/life (a spur pair of m_t = m_n /
+    cos(beta)), the wear limit is 0.1 normal module, the run-in starts from the pass's
+    own factors (the largest load along the contact lines over their mean), and over it
+    the contact lines' uneven load wears into the flank and evens itself (the pass's
+    mean factor falls); face_life.csv has a row per update, the wear map a row per
+    position and a column per point."""
+    import pandas as pd
+
+    case_path = tmp_path / "helical.toml"
+    text = SEED.read_text().replace("helix_angle_deg = 0.0", "helix_angle_deg = 15.0")
+    text = text.replace("contact_size_mm = 0.045", "contact_size_mm = 0.1")
+    text = text.replace("global_size_mm = 1.0 ", "global_size_mm = 1.5 ")
+    case_path.write_text(text)
+    res = CliRunner().invoke(main, ["face", str(case_path), "--out", str(tmp_path / "out"),
+                                    "--run-in", "--quiet"])
+    assert res.exit_code == 0, res.output
+    summary = json.loads((tmp_path / "out" / "face.json").read_text())
+    block = summary["run_in"]
+    print({k: v for k, v in block.items() if k != "wear_map_end_mm"})
+    assert block["wear_limit_mm"] == pytest.approx(0.25, rel=1e-12)
+    assert f"m_t = {2.5 / math.cos(math.radians(15.0)):.5g} mm" in block["reference_life"]
+    first, last = block["face_load_factor_mean_first"], block["face_load_factor_mean_last"]
+    assert first == pytest.approx(np.mean(summary["face_load_factor"]), rel=1e-9)
+    assert first > 1.1 and last < first
+    assert block["life_cycles_max_face"] > 0.0
+    history = pd.read_csv(tmp_path / "out" / "life" / "history.csv")
+    assert len(pd.read_csv(tmp_path / "out" / "face_life.csv")) == len(history)
+    assert np.asarray(block["wear_map_end_mm"]).shape == (len(summary["g_mm"]), 41)
 
 
 def test_sections_share_their_widths():

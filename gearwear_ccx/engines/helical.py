@@ -69,6 +69,22 @@ class Contacts:
     g_mm: np.ndarray
 
 
+@dataclass(frozen=True)
+class FlankGap:
+    """A gap (mm) over the flank beyond the sections' own, per g on the path and point
+    across the face (the run-in's wear gap): every tooth pair reads it at its own g."""
+
+    g_mm: np.ndarray  # (n_g,) increasing
+    gap_mm: np.ndarray  # (n_g, points)
+
+    def at(self, contacts: Contacts) -> np.ndarray:
+        out = np.zeros(len(contacts.g_mm))
+        for j in np.unique(contacts.point):
+            on = contacts.point == j
+            out[on] = np.interp(contacts.g_mm[on], self.g_mm, self.gap_mm[:, j])
+        return out
+
+
 def contacts_at(g0_mm: float, points: FacePoints, geo: PairGeometry,
                 span_mm: tuple[float, float], one_pair_model: bool,
                 pairs: tuple[int, ...] | None = None) -> Contacts:
@@ -113,11 +129,14 @@ class CurveGrid:
 
 
 def _terms(grid: CurveGrid, contacts: Contacts, points: FacePoints, geo: PairGeometry,
-           mu: float) -> SectionTerms:
+           mu: float, flank_gap: FlankGap | None = None) -> SectionTerms:
     i, s = grid.bracket(contacts.g_mm)
     closing = grid.closing()
     blended = (1.0 - s) * closing[i] + s * closing[i + 1]
-    lag = points.gap_mm[contacts.point] / geo.pinion.base_radius_mm
+    gap = points.gap_mm[contacts.point]
+    if flank_gap is not None:
+        gap = gap + flank_gap.at(contacts)
+    lag = gap / geo.pinion.base_radius_mm
     friction = np.array([friction_load_factor(geo, float(g), mu) for g in contacts.g_mm])
     n = len(contacts.g_mm)
     both = np.concatenate
@@ -190,6 +209,7 @@ class HelicalSetting:
     # only these tooth pairs of the one-pair model (the 3D check of one tooth pair
     # alone); None: every pair that touches
     pairs: tuple[int, ...] | None = None
+    flank_gap: FlankGap | None = None  # the run-in's wear gap over the flank
 
 
 def solve_helical_position(scene: Scene, bodies: CondensedBodies, grid: CurveGrid,
@@ -203,7 +223,8 @@ def solve_helical_position(scene: Scene, bodies: CondensedBodies, grid: CurveGri
     contacts = contacts_at(g0_mm, setting.points, geo, setting.span_mm,
                            setting.one_pair_model, setting.pairs)
     while True:
-        terms = _terms(grid, contacts, setting.points, geo, case.wear.friction_coefficient)
+        terms = _terms(grid, contacts, setting.points, geo, case.wear.friction_coefficient,
+                       setting.flank_gap)
         theta = shared_rotation(grid, terms, case.torque_Nmm)
         angles = theta + terms.offset_rad
         if coupling is not None:
@@ -278,14 +299,14 @@ def curve_grid(scene: Scene, bodies: CondensedBodies, flanks: Flanks,
 
 def face_on_grid(scene: Scene, bodies: CondensedBodies, grid: CurveGrid,
                  positions: list[Position], points: FacePoints, label: str = "face",
-                 coupling: FaceCoupling | None = None, pairs: tuple[int, ...] | None = None
-                 ) -> list[FacePosition]:
+                 coupling: FaceCoupling | None = None, pairs: tuple[int, ...] | None = None,
+                 flank_gap: FlankGap | None = None) -> list[FacePosition]:
     """The helical face (sections ``points``) with its middle at every position, on the
     pass's curves (extended in place where a section needs more torque); ``coupling``:
-    solve_helical_position; ``pairs``: HelicalSetting's."""
+    solve_helical_position; ``pairs``, ``flank_gap``: HelicalSetting's."""
     case = scene.case
     setting = HelicalSetting(points, (float(grid.g_mm[0]), float(grid.g_mm[-1])),
-                             one_pair_model(case), pairs)
+                             one_pair_model(case), pairs, flank_gap)
     elastic = initial_angle_guess(case, scene.geo)
     out = [solve_helical_position(scene, bodies, grid, pos.g_mm, setting, elastic, label,
                                   coupling) for pos in positions]
@@ -315,6 +336,6 @@ def contact_line_length_mm(result: FacePosition, points: FacePoints, geo: PairGe
     return float(weight.sum()) / math.cos(geo.base_helix_angle_rad)
 
 
-__all__ = ["Contacts", "CurveGrid", "HelicalSetting", "contact_line_length_mm",
+__all__ = ["Contacts", "CurveGrid", "FlankGap", "HelicalSetting", "contact_line_length_mm",
            "contacts_at", "curve_grid", "face_on_grid", "helical_pass", "one_pair_model",
            "shared_rotation", "solve_helical_position"]

@@ -24,7 +24,7 @@ import numpy as np
 
 from ..ccx.solver import CcxInfo
 from ..common.progress import Reporter
-from ..engines.condensed import CondensedEngine
+from ..engines.condensed import CondensedBodies, CondensedEngine
 from ..engines.face import (
     FacePoints,
     FacePosition,
@@ -36,6 +36,7 @@ from ..engines.face import (
 from ..engines.face_coupling import FaceCoupling, coupling_case, coupling_for
 from ..engines.fields import Flanks
 from ..engines.helical import (
+    CurveGrid,
     contact_line_length_mm,
     curve_grid,
     face_on_grid,
@@ -44,13 +45,14 @@ from ..engines.helical import (
 from ..engines.seam import PassSettings
 from ..gear.geometry import tooth_loss_degree
 from ..inputs.case import Case, FaceSpec
-from ..model.positions import pass_positions
+from ..model.positions import Position, pass_positions
 from ..run.wear_loop import RunOptions
 from ..standards.iso6336 import FACE_STIFFNESS_RATIO, face_load_factor, iso_stiffness
 from ..standards.vdi2736 import flank_length_mm, mean_wear_mm
 from ..views.plots import plot_face, plot_face_life, plot_flank_maps
-from ..wear.scene import build_scene
+from ..wear.scene import Scene, build_scene
 from .face_life import check_run_in, face_run_in, run_in_summary
+from .helical_life import helical_run_in, transverse_life_case
 from .life import plan_life, run_life, wear_limit
 
 
@@ -199,16 +201,17 @@ def _maps(out_dir: Path, case: Case, results, points: FacePoints, positions,
 
 def _helical_results(scene, model, bodies, positions, points: FacePoints,
                      report: Reporter, coupling: FaceCoupling | None
-                     ) -> tuple[list[FacePosition], list | None]:
-    """A helical pair's face on the pass's curves, and (with misalignment or crowning)
-    the aligned face on the same curves, whose largest load the deviations' factor is
-    taken against."""
+                     ) -> tuple[list[FacePosition], list | None, CurveGrid]:
+    """A helical pair's face on the pass's curves, (with misalignment or crowning) the
+    aligned face on the same curves, whose largest load the deviations' factor is taken
+    against, and the curves."""
     grid = curve_grid(scene, bodies, Flanks.of(model), positions, report, "face")
     results = face_on_grid(scene, bodies, grid, positions, points, coupling=coupling)
     if scene.case.face.even:
-        return results, None
+        return results, None, grid
     aligned = replace(points, gap_mm=np.zeros_like(points.gap_mm))
-    return results, face_on_grid(scene, bodies, grid, positions, aligned, coupling=coupling)
+    return (results, face_on_grid(scene, bodies, grid, positions, aligned,
+                                  coupling=coupling), grid)
 
 
 def _coupling(case: Case, positions, work: Path, ccx: CcxInfo, threads: int
@@ -227,6 +230,19 @@ def _coupling(case: Case, positions, work: Path, ccx: CcxInfo, threads: int
         "profile_points": len(body.radius_mm),
         "flank_element_mm": coupling_case(case).mesh.contact_size_mm,
         "wall_s": coupling.wall_s}
+
+
+@dataclass(frozen=True)
+class _FacePass:
+    """The solved pass the run-in continues from."""
+
+    scene: Scene
+    bodies: CondensedBodies
+    positions: list[Position]
+    points: FacePoints
+    results: list[FacePosition]
+    coupling: FaceCoupling | None
+    grid: CurveGrid | None  # a helical pair's torque curves
 
 
 def run_face(case: Case, out_dir: Path, ccx: CcxInfo, report: Reporter | None = None,
@@ -248,10 +264,10 @@ def run_face(case: Case, out_dir: Path, ccx: CcxInfo, report: Reporter | None = 
     positions = pass_positions(case, scene.geo, 0.0)
     coupling, coupling_record = _coupling(case, positions, out_dir / "work" / "coupling",
                                           ccx, settings.threads)
-    aligned = None
+    aligned, grid = None, None
     if scene.geo.helix_angle_rad:
-        results, aligned = _helical_results(scene, model, bodies, positions, points, report,
-                                            coupling)
+        results, aligned, grid = _helical_results(scene, model, bodies, positions, points,
+                                                  report, coupling)
     else:
         results = face_pass(scene, model, bodies, positions, report, coupling=coupling)
     report.run_finished()
@@ -260,26 +276,37 @@ def run_face(case: Case, out_dir: Path, ccx: CcxInfo, report: Reporter | None = 
     summary = replace(summarise(case, scene.geo, results, points, time.perf_counter() - t0,
                                 aligned), coupling=coupling_record)
     if run_in is not None:
-        summary = replace(summary, run_in=_run_in(case, scene.geo, results, points,
-                                                  out_dir, ccx, report, run_in))
+        solved = _FacePass(scene, bodies, positions, points, results, coupling, grid)
+        summary = replace(summary, run_in=_run_in(case, solved, out_dir, ccx, report,
+                                                  run_in))
     (out_dir / "face.json").write_text(json.dumps(asdict(summary), indent=2))
     plot_face(out_dir, scene.geo, summary, f"{case.name}: load across the face")
     _maps(out_dir, case, results, points, positions, summary)
     return summary
 
 
-def _run_in(case: Case, geo, results: list[FacePosition], points: FacePoints,
-            out_dir: Path, ccx: CcxInfo, report: Reporter, opts: RunOptions) -> dict:
-    """The even face's life to 0.1 module (to the wear limit, whatever fails first) and
-    the sections' run-in over it."""
-    even = replace(case, face=FaceSpec())
-    limit = wear_limit(even, None, None)
+def _run_in(case: Case, solved: _FacePass, out_dir: Path, ccx: CcxInfo, report: Reporter,
+            opts: RunOptions) -> dict:
+    """The even face's life to 0.1 (normal) module, to the wear limit, whatever fails
+    first (a helical pair's: its transverse section's, studies/helical_life.py), and the
+    sections' run-in over it."""
+    even = transverse_life_case(case) if solved.grid is not None else replace(
+        case, face=FaceSpec())
+    limit = wear_limit(case, None, None)
     plan = plan_life(even, opts, limit, None, "wear")
     run_life(plan, out_dir / "life", ccx, report)
-    run_in = face_run_in(results, points, out_dir / "life", geo.pinion.base_radius_mm)
+    if solved.grid is None:
+        run_in = face_run_in(solved.results, solved.points, out_dir / "life",
+                             solved.scene.geo.pinion.base_radius_mm)
+    else:
+        run_in = helical_run_in(solved.scene, solved.bodies, solved.grid, solved.positions,
+                                solved.results, solved.points, solved.coupling,
+                                out_dir / "life")
     run_in.table().to_csv(out_dir / "face_life.csv", index=False, float_format="%.9g")
     plot_face_life(out_dir, run_in, limit, f"{case.name}: run-in across the face")
-    return {**run_in_summary(run_in, limit),
+    reference = ("the even face" if solved.grid is None else
+                 f"the transverse section (a spur pair of m_t = {even.pair.module_mm:.5g} mm)")
+    return {**run_in_summary(run_in, limit), "reference_life": reference,
             "wear_map_end_mm": run_in.wear_map_end_mm.tolist()}
 
 
@@ -369,7 +396,8 @@ def _run_in_lines(block: dict) -> list[str]:
 
     evened = block["evened_at_cycles"]
     return [
-        f"run-in over the even face's life to {block['wear_limit_mm']:g} mm: K_Hbeta "
+        f"run-in over {block.get('reference_life', 'the even face')}'s life to "
+        f"{block['wear_limit_mm']:g} mm: K_Hbeta "
         f"{block['face_load_factor_first']:.3f} -> {block['face_load_factor_last']:.3f} "
         f"(largest over the pass), {block['face_load_factor_mean_first']:.3f} -> "
         f"{block['face_load_factor_mean_last']:.3f} (its mean over the positions), "

@@ -20,6 +20,7 @@ k_w that changes with pressure (refused).
 
 from __future__ import annotations
 
+from collections.abc import Callable
 from dataclasses import dataclass, replace
 from pathlib import Path
 
@@ -60,14 +61,14 @@ class FaceRunIn:
 
 
 def check_run_in(case: Case) -> None:
-    """The run-in's gap correction is linear in the load: a constant k_w only; and it
-    wears the even face's transverse life, a spur pair's."""
-    if case.pair.helix_angle_deg != 0.0:
-        raise InputError(f"{case.source or case.name}: pair.helix_angle_deg = "
-                         f"{case.pair.helix_angle_deg:g}: the run-in spreads a spur pair's "
-                         "transverse life over the face, and a helical pair's wear along "
-                         "its contact lines is not modelled yet; run `gearwear face` "
-                         "without --run-in")
+    """The run-in's gap correction is linear in the load: a constant k_w only; a helical
+    pair's reads each point's wear at its own place on the flank: one tooth pair."""
+    if case.pair.helix_angle_deg != 0.0 and max(case.mesh.pinion_teeth,
+                                                case.mesh.gear_teeth) > 1:
+        raise InputError(f"{case.source or case.name}: a helical pair's run-in follows "
+                         "each point of the flank, and a model with neighbouring teeth "
+                         "shares a section's load between teeth; set [mesh] pinion_teeth "
+                         "= gear_teeth = 1, or run `gearwear face` without --run-in")
     if case.wear.law.law != "constant":
         raise InputError(f"{case.source or case.name}: wear.law = \"{case.wear.law.law}\": "
                          "the face's run-in scales the mean load's wear by each section's "
@@ -116,41 +117,36 @@ def evening_rate(result: FacePosition, face_width_mm: float, base_radius_mm: flo
     return float(ends[1] - ends[0]) / (2.0 * h) / (base_radius_mm * mean)
 
 
-def _evened_update(unworn, points, gap0, wear_gap, step_mm, rates, base_radius_mm,
-                   span_mm):
-    """One update's wear step (positions,) of the mean load spread over the sections in
+def _evened_update(loads: Callable, wear_gap, step_mm, rates, substep_mm: float):
+    """One update's wear step (g,) of the mean load spread over the sections in
     sub-steps, each integrated as a linear spring's exponential evening (exact for one);
-    returns the new wear gaps (positions, points) and the K_Hbeta at its start (the
-    pass's largest and its mean over the positions)."""
-    ratio = _loads(unworn, points, gap0 + wear_gap, base_radius_mm)
-    factor = (float(ratio.max()), float(ratio.max(axis=1).mean()))
+    ``loads``: with a wear gap (g, points), each section's load over the mean at each g
+    and the pass's K_Hbeta (its largest, its mean over the positions). Returns the new
+    wear gaps (g, points) and the K_Hbeta at the update's start."""
+    ratio, factor = loads(wear_gap)
     parts = max(1, int(np.ceil(float(np.max(np.abs(step_mm[:, None] * (ratio - 1.0))))
-                               / (SUBSTEP_GAP_SHARE * span_mm))))
+                               / substep_mm)))
     sub = step_mm / parts
     effective = np.where(rates * sub > 1e-12, -np.expm1(-rates * sub) / np.maximum(
         rates, 1e-300), sub)
     for k in range(parts):
         if k:
-            ratio = _loads(unworn, points, gap0 + wear_gap, base_radius_mm)
+            ratio, _ = loads(wear_gap)
         wear_gap = wear_gap + (ratio - 1.0) * effective[:, None]
     return wear_gap, factor
 
 
-def face_run_in(unworn: list[FacePosition], points: FacePoints, life_dir: Path,
-                base_radius_mm: float) -> FaceRunIn:
-    """The sections' wear over the transverse life in ``life_dir``."""
-    g = np.array([r.g_mm for r in unworn])
-    cycles, wear = path_wear(life_dir, g)
-    gap0 = np.broadcast_to(points.gap_mm, (len(g), len(points.z_mm)))
-    span = max(float(np.ptp(points.gap_mm)), 1e-6)
-    width = float(points.weight_mm.sum())
-    rates = np.array([evening_rate(r, width, base_radius_mm) for r in unworn])
-    wear_gap = np.zeros_like(gap0)
+def run_in_over(loads: Callable, g_mm: np.ndarray, points: int,
+                rates: np.ndarray, substep_mm: float, life_dir: Path) -> FaceRunIn:
+    """The sections' wear gaps over the transverse life in ``life_dir`` at the path's
+    ``g_mm``, ``loads`` giving each section's load over the mean at each g."""
+    cycles, wear = path_wear(life_dir, g_mm)
+    wear_gap = np.zeros((len(g_mm), points))
     factors, face_max, face_mean = [], [], []
-    previous = np.zeros(len(g))
+    previous = np.zeros(len(g_mm))
     for row in wear:
-        wear_gap, factor = _evened_update(unworn, points, gap0, wear_gap, row - previous,
-                                          rates, base_radius_mm, span)
+        wear_gap, factor = _evened_update(loads, wear_gap, row - previous, rates,
+                                          substep_mm)
         previous = row
         sections = row[:, None] + wear_gap
         factors.append(factor)
@@ -160,6 +156,23 @@ def face_run_in(unworn: list[FacePosition], points: FacePoints, life_dir: Path,
     return FaceRunIn(cycles, factors[:, 0], factors[:, 1], wear.max(axis=1),
                      np.asarray(face_max), wear.mean(axis=1), np.asarray(face_mean),
                      wear[-1][:, None] + wear_gap)
+
+
+def face_run_in(unworn: list[FacePosition], points: FacePoints, life_dir: Path,
+                base_radius_mm: float) -> FaceRunIn:
+    """A spur pair's sections' wear over the transverse life in ``life_dir``: sub-steps
+    of SUBSTEP_GAP_SHARE of the initial gap's range across the face."""
+    g = np.array([r.g_mm for r in unworn])
+    gap0 = np.broadcast_to(points.gap_mm, (len(g), len(points.z_mm)))
+    span = max(float(np.ptp(points.gap_mm)), 1e-6)
+    width = float(points.weight_mm.sum())
+    rates = np.array([evening_rate(r, width, base_radius_mm) for r in unworn])
+    def loads(gap: np.ndarray):
+        ratio = _loads(unworn, points, gap0 + gap, base_radius_mm)
+        return ratio, (float(ratio.max()), float(ratio.max(axis=1).mean()))
+
+    return run_in_over(loads, g, len(points.z_mm), rates, SUBSTEP_GAP_SHARE * span,
+                       life_dir)
 
 
 def run_in_summary(run_in: FaceRunIn, limit_mm: float) -> dict:
