@@ -397,7 +397,9 @@ def _run_in_lines(block: dict) -> list[str]:
     evened = block["evened_at_cycles"]
     return [
         f"run-in over {block.get('reference_life', 'the even face')}'s life to "
-        f"{block['wear_limit_mm']:g} mm: K_Hbeta "
+        f"{block['wear_limit_mm']:g} mm: "
+        + ("K_Hbeta " if block.get("reference_life", "the even face") == "the even face"
+           else "the contact lines' largest load over their mean ") +
         f"{block['face_load_factor_first']:.3f} -> {block['face_load_factor_last']:.3f} "
         f"(largest over the pass), {block['face_load_factor_mean_first']:.3f} -> "
         f"{block['face_load_factor_mean_last']:.3f} (its mean over the positions), "
