@@ -179,6 +179,18 @@ def check_face_coupling(out: Path) -> None:
     assert (out / "face_coupling.md").read_text().count("| misaligned |") == 2
 
 
+def check_gap_correction(out: Path) -> None:
+    data = _json(out / "gap_correction.json")
+    rows = data["positions"]
+    assert data["cycles"] > 0 and len(rows) >= 5
+    # the wear opened a gap at every position, and the worn tooth answers with its own
+    # stiffness, not the unworn one's: the check can tell them apart
+    assert all(r["gap_um"] > 0.0 for r in rows)
+    low, high = data["tangent_stiffness_range"]
+    assert 0.5 < low < 1.0 < high < 1.5
+    assert (out / "life" / "history.csv").is_file()
+
+
 def check_fine_mesh_cost(out: Path) -> None:
     data = _json(out / "fine_mesh_cost.json")
     (cond,) = data["condensation"]
@@ -206,6 +218,7 @@ SCRIPTS = [
                  id="condensed_vs_positions"),
     pytest.param("face_3d", check_face_3d, id="face_3d"),
     pytest.param("face_coupling", check_face_coupling, id="face_coupling"),
+    pytest.param("gap_correction", check_gap_correction, id="gap_correction"),
     pytest.param("fine_mesh_cost", check_fine_mesh_cost, marks=SLOW, id="fine_mesh_cost"),
     pytest.param("hard_cases", check_hard_cases, id="hard_cases"),
     pytest.param("life", check_life, id="life"),
