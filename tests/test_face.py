@@ -191,6 +191,13 @@ def test_gearwear_face_writes_its_table_and_the_wear_run_refuses(tmp_path):
     assert np.allclose(k.to_numpy(), summary["face_load_factor"], rtol=1e-6)
     assert (tmp_path / "face" / "face.png").is_file()
     assert (tmp_path / "face" / "face_maps.png").stat().st_size > 10_000
+    import meshio
+
+    flank = meshio.read(tmp_path / "face" / "face_flank.vtu")
+    assert len(flank.points) == 41 * len(summary["g_mm"])
+    assert np.ptp(flank.points[:, 2]) == pytest.approx(14.0)  # the face width
+    pressure = flank.point_data["p_max_unworn_MPa"]
+    assert pressure.max() == pytest.approx(table["p_max_MPa"].max(), rel=1e-7)
     run = _gearwear("run", case, "--out", tmp_path / "run")
     assert run.returncode == 2
     assert "misalignment_um" in run.stderr and "gearwear face" in run.stderr
@@ -276,3 +283,8 @@ def test_gearwear_face_run_in_over_the_even_life(tmp_path):
     assert block["life_cycles_max_face"] < block["life_cycles_max_mean_load"]
     assert (tmp_path / "face" / "face_life.png").is_file()
     assert "run-in over the even face's life" in res.stdout
+    last = pd.read_csv(tmp_path / "face" / "face_life" / f"face_{len(history):03d}.csv")
+    assert np.allclose(last["wear_mm"].to_numpy(), worn.ravel(), rtol=1e-8)
+    first = pd.read_csv(tmp_path / "face" / "face_life" / "face_001.csv")
+    assert first.groupby("g_mm")["load_over_mean"].max().max() == pytest.approx(
+        block["face_load_factor_first"], rel=1e-8)

@@ -49,8 +49,9 @@ from ..model.positions import Position, pass_positions
 from ..run.wear_loop import RunOptions
 from ..standards.iso6336 import FACE_STIFFNESS_RATIO, face_load_factor, iso_stiffness
 from ..standards.vdi2736 import flank_length_mm, mean_wear_mm
+from ..views.flank_surface import flank_points, write_flank_surface
 from ..views.plots import plot_face, plot_face_life, plot_flank_maps
-from ..wear.scene import Scene, build_scene
+from ..wear.scene import Scene, build_scene, flank_g
 from .face_life import check_run_in, face_run_in, run_in_summary
 from .helical_life import helical_run_in, transverse_life_case
 from .life import plan_life, run_life, wear_limit
@@ -248,9 +249,9 @@ class _FacePass:
 def run_face(case: Case, out_dir: Path, ccx: CcxInfo, report: Reporter | None = None,
              run_in: RunOptions | None = None) -> FaceSummary:
     """The face analysis of ``case`` into ``out_dir`` (face.csv, face.json, face.png,
-    face_maps.png);
-    with ``run_in`` (the life's options) also the run-in over the even face's life to 0.1
-    module in ``out_dir/life`` (face_life.csv, face_life.png, face.json's run_in)."""
+    face_maps.png, face_flank.vtu); with ``run_in`` (the life's options) also the run-in
+    over the even face's life to 0.1 module in ``out_dir/life`` (face_life.csv,
+    face_life/face_NNN.csv, face_life.png, face.json's run_in)."""
     t0 = time.perf_counter()
     report = report or Reporter()
     if run_in is not None:
@@ -275,11 +276,12 @@ def run_face(case: Case, out_dir: Path, ccx: CcxInfo, report: Reporter | None = 
                                        float_format="%.9g")
     summary = replace(summarise(case, scene.geo, results, points, time.perf_counter() - t0,
                                 aligned), coupling=coupling_record)
+    solved = _FacePass(scene, bodies, positions, points, results, coupling, grid)
     if run_in is not None:
-        solved = _FacePass(scene, bodies, positions, points, results, coupling, grid)
         summary = replace(summary, run_in=_run_in(case, solved, out_dir, ccx, report,
                                                   run_in))
     (out_dir / "face.json").write_text(json.dumps(asdict(summary), indent=2))
+    _flank_vtu(out_dir, model, solved, summary)
     plot_face(out_dir, scene.geo, summary, f"{case.name}: load across the face")
     _maps(out_dir, case, results, points, positions, summary)
     return summary
@@ -303,11 +305,37 @@ def _run_in(case: Case, solved: _FacePass, out_dir: Path, ccx: CcxInfo, report: 
                                 solved.results, solved.points, solved.coupling,
                                 out_dir / "life")
     run_in.table().to_csv(out_dir / "face_life.csv", index=False, float_format="%.9g")
+    _update_tables(out_dir / "face_life", run_in, solved)
     plot_face_life(out_dir, run_in, limit, f"{case.name}: run-in across the face")
     reference = ("the even face" if solved.grid is None else
                  f"the transverse section (a spur pair of m_t = {even.pair.module_mm:.5g} mm)")
     return {**run_in_summary(run_in, limit), "reference_life": reference,
             "wear_map_end_mm": run_in.wear_map_end_mm.tolist()}
+
+
+def _update_tables(folder: Path, run_in, solved: _FacePass) -> None:
+    """DIR/face_life/face_NNN.csv: per update of the life, each section's load over the
+    mean at every position and its wear (FaceRunIn.update_table)."""
+    folder.mkdir(exist_ok=True)
+    g = np.array([p.g_mm for p in solved.positions])
+    for k in range(len(run_in.cycles)):
+        run_in.update_table(k, g, solved.points.z_mm).to_csv(
+            folder / f"face_{k + 1:03d}.csv", index=False, float_format="%.9g")
+
+
+def _flank_vtu(out_dir: Path, model, solved: _FacePass, summary: FaceSummary) -> None:
+    """face_flank.vtu: the pinion flank across the face, with the unworn largest
+    pressure and, after a run-in, the wear at its end."""
+    geo = solved.scene.geo
+    xy, _ = Flanks.of(model).pinion[model.reference_chain]
+    g = np.array([p.g_mm for p in solved.positions])
+    turn = math.tan(geo.helix_angle_rad) / geo.pinion.reference_radius_mm
+    pts = flank_points(xy, flank_g(geo, xy), g, solved.points.z_mm, turn)
+    fields = {"p_max_unworn_MPa": pressure_map(solved.results, solved.points, g)}
+    if summary.run_in is not None:
+        fields["wear_end_mm"] = np.asarray(summary.run_in["wear_map_end_mm"])
+    write_flank_surface(out_dir / "face_flank.vtu", pts, len(g), len(solved.points.z_mm),
+                        fields)
 
 
 def face_lines(summary: FaceSummary) -> list[str]:

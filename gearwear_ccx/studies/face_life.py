@@ -54,10 +54,22 @@ class FaceRunIn:
     mean_wear_worst_section_mm: np.ndarray
     # (positions, points): each section's wear at each position's contact at the end
     wear_map_end_mm: np.ndarray | None = None
+    # (updates, positions, points): each section's load over the mean at the update's
+    # start and its wear at the update's end (DIR/face_life/face_NNN.csv)
+    load_maps: np.ndarray | None = None
+    wear_maps_mm: np.ndarray | None = None
 
     def table(self) -> pd.DataFrame:
         return pd.DataFrame({k: getattr(self, k) for k in self.__dataclass_fields__
-                             if k != "wear_map_end_mm"})
+                             if k not in ("wear_map_end_mm", "load_maps", "wear_maps_mm")})
+
+    def update_table(self, k: int, g_mm: np.ndarray, z_mm: np.ndarray) -> pd.DataFrame:
+        """face_NNN.csv of update k (0-based): per position and point across the face
+        the load over the mean at the update's start and the wear at its end."""
+        g, z = np.meshgrid(g_mm, z_mm, indexing="ij")
+        return pd.DataFrame({"g_mm": g.ravel(), "z_mm": z.ravel(),
+                             "load_over_mean": self.load_maps[k].ravel(),
+                             "wear_mm": self.wear_maps_mm[k].ravel()})
 
 
 def check_run_in(case: Case) -> None:
@@ -122,8 +134,9 @@ def _evened_update(loads: Callable, wear_gap, step_mm, rates, substep_mm: float)
     sub-steps, each integrated as a linear spring's exponential evening (exact for one);
     ``loads``: with a wear gap (g, points), each section's load over the mean at each g
     and the pass's K_Hbeta (its largest, its mean over the positions). Returns the new
-    wear gaps (g, points) and the K_Hbeta at the update's start."""
+    wear gaps (g, points), the K_Hbeta and the loads at the update's start."""
     ratio, factor = loads(wear_gap)
+    start = ratio
     parts = max(1, int(np.ceil(float(np.max(np.abs(step_mm[:, None] * (ratio - 1.0))))
                                / substep_mm)))
     sub = step_mm / parts
@@ -133,7 +146,7 @@ def _evened_update(loads: Callable, wear_gap, step_mm, rates, substep_mm: float)
         if k:
             ratio, _ = loads(wear_gap)
         wear_gap = wear_gap + (ratio - 1.0) * effective[:, None]
-    return wear_gap, factor
+    return wear_gap, factor, start
 
 
 def run_in_over(loads: Callable, g_mm: np.ndarray, points: int,
@@ -142,20 +155,23 @@ def run_in_over(loads: Callable, g_mm: np.ndarray, points: int,
     ``g_mm``, ``loads`` giving each section's load over the mean at each g."""
     cycles, wear = path_wear(life_dir, g_mm)
     wear_gap = np.zeros((len(g_mm), points))
-    factors, face_max, face_mean = [], [], []
+    factors, face_max, face_mean, load_maps, wear_maps = [], [], [], [], []
     previous = np.zeros(len(g_mm))
     for row in wear:
-        wear_gap, factor = _evened_update(loads, wear_gap, row - previous, rates,
-                                          substep_mm)
+        wear_gap, factor, start = _evened_update(loads, wear_gap, row - previous, rates,
+                                                 substep_mm)
+        load_maps.append(start)
         previous = row
         sections = row[:, None] + wear_gap
+        wear_maps.append(sections)
         factors.append(factor)
         face_max.append(float(sections.max()))
         face_mean.append(float(sections.mean(axis=0).max()))
     factors = np.asarray(factors)
     return FaceRunIn(cycles, factors[:, 0], factors[:, 1], wear.max(axis=1),
                      np.asarray(face_max), wear.mean(axis=1), np.asarray(face_mean),
-                     wear[-1][:, None] + wear_gap)
+                     wear[-1][:, None] + wear_gap, np.asarray(load_maps),
+                     np.asarray(wear_maps))
 
 
 def face_run_in(unworn: list[FacePosition], points: FacePoints, life_dir: Path,
