@@ -41,7 +41,7 @@ def test_coupled_linear_springs_solve_the_linear_system():
     matrix = kernel * w[None, :]  # mm per N/mm at each point
     total = 16000.0
     curve = _linear_curve(k, a0)
-    theta, torque = face_torques(curve, points, total, r, matrix)
+    theta, torque = face_torques(curve, points, total, r, lambda _: matrix)
     system = np.zeros((n + 1, n + 1))
     system[:n, :n] = np.eye(n) + k * matrix / r ** 2
     system[:n, n] = -k

@@ -22,6 +22,7 @@ from __future__ import annotations
 
 import math
 import time
+from collections.abc import Callable
 from dataclasses import dataclass
 from functools import cached_property
 
@@ -37,7 +38,7 @@ from ..model.positions import Position, initial_angle_guess, torque_per_width
 from ..wear.scene import ContactModel, Scene
 from .condensed import START_MARGIN, CondensedBodies, placement
 from .contact import ContactProblem, solve_contact
-from .face_coupling import FaceCoupling, SectionTerms, contact_teeth, coupled_torques
+from .face_coupling import FaceCoupling, SectionTerms, coupled_torques, coupling_at
 from .fields import Flanks, closing_angle
 from .flank_faces import nodal_pressure
 
@@ -89,7 +90,6 @@ class TorqueCurve:
     # path in base pitches from the position's contact (NaN: never loaded)
     tooth_share: np.ndarray | None = None
     tooth_offset: np.ndarray | None = None
-    solved: tuple = ()  # the solves it was made of (what an extension appends to)
 
     @cached_property
     def _torque_spline(self) -> PchipInterpolator:
@@ -197,19 +197,22 @@ def torque_curve(scene: Scene, bodies: CondensedBodies, flanks: Flanks, pos: Pos
 
 def _checked_curve(closing: float, torques: list[float], solved: list[_Solved],
                    pos: Position, label: str) -> TorqueCurve:
-    a = np.array([closing, *(x.angle_rad for x in solved)])
-    if np.any(np.diff(a) <= 0.0):
-        raise ContactSolveError(f"{label}, g = {pos.g_mm:.3f} mm: the transverse model's "
-                                "rotation does not grow with its torque; refine the mesh")
+    a = _increasing(np.array([closing, *(x.angle_rad for x in solved)]), pos, label)
     peaks = np.array([0.0, *(x.p_max_MPa for x in solved)])
     if solved[0].tooth_share is None:
-        return TorqueCurve(a, np.asarray(torques, dtype=float), peaks, solved=tuple(solved))
-    share = np.vstack([x.tooth_share for x in solved])
+        return TorqueCurve(a, np.asarray(torques, dtype=float), peaks)
     offsets = np.vstack([x.tooth_offset for x in solved])
     offset = np.array([np.nan if np.all(np.isnan(c)) else np.nanmedian(c)
                        for c in offsets.T])
-    return TorqueCurve(a, np.asarray(torques, dtype=float), peaks, share, offset,
-                       tuple(solved))
+    return TorqueCurve(a, np.asarray(torques, dtype=float), peaks,
+                       np.vstack([x.tooth_share for x in solved]), offset)
+
+
+def _increasing(angles: np.ndarray, pos: Position, label: str) -> np.ndarray:
+    if np.any(np.diff(angles) <= 0.0):
+        raise ContactSolveError(f"{label}, g = {pos.g_mm:.3f} mm: the transverse model's "
+                                "rotation does not grow with its torque; refine the mesh")
+    return angles
 
 
 def extended_curve(curve: TorqueCurve, scene: Scene, bodies: CondensedBodies,
@@ -220,10 +223,16 @@ def extended_curve(curve: TorqueCurve, scene: Scene, bodies: CondensedBodies,
     closing = float(curve.angle_rad[0])
     last = float(curve.torque_Nmm_per_mm[-1])
     guess = max(elastic_guess, (curve.angle_rad[-1] - closing) * torque / last)
-    solved = _solve_at(scene, bodies, pos, closing, torque, guess,
-                       f"{label}, g = {pos.g_mm:.3f} mm, {torque:.4g} N mm per mm")
-    return _checked_curve(closing, [*curve.torque_Nmm_per_mm, torque],
-                          [*curve.solved, solved], pos, label)
+    x = _solve_at(scene, bodies, pos, closing, torque, guess,
+                  f"{label}, g = {pos.g_mm:.3f} mm, {torque:.4g} N mm per mm")
+    angles = _increasing(np.append(curve.angle_rad, x.angle_rad), pos, label)
+    torques = np.append(curve.torque_Nmm_per_mm, torque)
+    peaks = np.append(curve.p_max_MPa, x.p_max_MPa)
+    if curve.tooth_share is None:
+        return TorqueCurve(angles, torques, peaks)
+    offset = np.where(np.isnan(curve.tooth_offset), x.tooth_offset, curve.tooth_offset)
+    return TorqueCurve(angles, torques, peaks, np.vstack([curve.tooth_share, x.tooth_share]),
+                       offset)
 
 
 def share_rotation(curve: TorqueCurve, points: FacePoints, total_torque_Nmm: float,
@@ -259,7 +268,7 @@ class FacePosition:
     contact_g_mm: np.ndarray | None = None
     # a spur pair's coupled sections: spur_coupling's at this position (the run-in
     # solves the worn gaps with it); None: uncoupled
-    coupling: object = None
+    coupling: Callable[[np.ndarray], np.ndarray] | None = None
 
     def contact_points(self, points: FacePoints) -> np.ndarray:
         """Each contact's point across the face (its index into ``points``)."""
@@ -303,23 +312,14 @@ def _spur_terms(points: FacePoints, base_radius_mm: float) -> SectionTerms:
 
 def spur_coupling(scene: Scene, coupling: FaceCoupling | None, points: FacePoints,
                   g_mm: float, curve: TorqueCurve):
-    """The spur sections' coupling at a position (every point touches at ``g_mm``): its
-    matrix; with neighbouring teeth in the model, the function giving it at the points'
-    torques (each tooth's share moves with the load); None uncoupled."""
+    """The spur sections' coupling at a position (every point touches at ``g_mm``):
+    face_coupling.coupling_at's function of the points' torques; None uncoupled."""
     if coupling is None:
         return None
-    geo, n = scene.geo, len(points.z_mm)
-    terms = _spur_terms(points, geo.pinion.base_radius_mm)
-    g = np.full(n, g_mm)
-    pair = np.zeros(n, dtype=int)
-
-    def at(torque: np.ndarray) -> np.ndarray:
-        share, tooth, g_teeth = contact_teeth([curve], terms, torque, g, pair,
-                                              geo.pinion.base_pitch_mm)
-        return coupling.matrix(points.z_mm, geo.pinion_radius_at(g_teeth),
-                               geo.gear_radius_at(g_teeth), points.weight_mm, tooth, share)
-
-    return at if curve.tooth_share is not None else at(np.zeros(n))
+    n = len(points.z_mm)
+    return coupling_at(coupling, [curve], _spur_terms(points, scene.geo.pinion.base_radius_mm),
+                       points.z_mm, points.weight_mm, np.full(n, g_mm),
+                       np.zeros(n, dtype=int), scene.geo)
 
 
 def solve_face_position(scene: Scene, bodies: CondensedBodies, flanks: Flanks,
@@ -332,7 +332,7 @@ def solve_face_position(scene: Scene, bodies: CondensedBodies, flanks: Flanks,
     mean = torque_per_width(case, scene.geo, pos.g_mm)
     total = mean * case.face_width_mm
     curve = torque_curve(scene, bodies, flanks, pos, mean, elastic_guess, label)
-    while True:
+    while True:  # the coupling reads the curve's tooth shares: made again when extended
         matrix = spur_coupling(scene, coupling, points, pos.g_mm, curve)
         theta, torque = face_torques(curve, points, total, rb, matrix,
                                      f"{label}, g = {pos.g_mm:.3f} mm")

@@ -33,6 +33,7 @@ from __future__ import annotations
 
 import math
 import time
+from collections.abc import Callable
 from dataclasses import dataclass, replace
 from pathlib import Path
 from typing import Protocol
@@ -49,6 +50,7 @@ from ..inputs.case import Case
 from ..model.mesh import GearMesh
 from ..wear.archard import SurfaceChain, outward_normals
 from ..wear.scene import ContactModel, Scene, build_scene, chain_xy, rotate_about
+from .flank_faces import chain_faces, shape_weights
 
 # radii of the flank grid along the loaded profile (each a hat of the grid spacing)
 PROFILE_POINTS = 16
@@ -144,11 +146,8 @@ class _Flank:
     @classmethod
     def of(cls, mesh: GearMesh, chain: SurfaceChain) -> _Flank:
         xy = chain_xy(mesh, chain)
-        seg = np.hypot(*(xy[chain.segments[:, 1]] - xy[chain.segments[:, 0]]).T)
-        length = np.zeros(len(xy))
-        np.add.at(length, chain.segments[:, 0], 0.5 * seg)
-        np.add.at(length, chain.segments[:, 1], 0.5 * seg)
-        return cls(np.asarray(chain.node_ids), xy, outward_normals(mesh, chain, xy), length)
+        return cls(np.asarray(chain.node_ids), xy, outward_normals(mesh, chain, xy),
+                   shape_weights(xy, chain_faces(mesh, chain)))
 
 
 def _grid_loads(flank: _Flank, center: np.ndarray, radius_mm: np.ndarray) -> np.ndarray:
@@ -159,8 +158,10 @@ def _grid_loads(flank: _Flank, center: np.ndarray, radius_mm: np.ndarray) -> np.
     hat *= flank.length_mm[:, None]
     total = hat.sum(axis=0)
     if np.any(total <= 0.0):
-        raise SolverError("the face coupling's flank grid reaches past the meshed flank; "
-                          "widen [mesh] active_margin_mm")
+        raise SolverError(f"the face coupling's flank grid ({len(radius_mm)} radii, "
+                          f"{step:.3g} mm apart) has a radius with no flank node near it: "
+                          "the coupling's flank mesh is too coarse; set [mesh] "
+                          "face_coupling = \"none\" or report the case")
     return hat / total
 
 
@@ -209,12 +210,15 @@ def _stacked_compliance(scene: Scene, mesh: GearMesh, flank: _Flank, role: str,
                     raise SolverError(f"the {role}'s flank node {node} is held in its 3D "
                                       "stiffness: the flank reaches the rim or sides")
                 loads[row, j * m:(j + 1) * m] = share * d[dof]
+    return loads.T @ _factor(stored.matrix, role).solve(loads)
+
+
+def _factor(matrix, role: str) -> spla.SuperLU:
     try:
-        lu = spla.splu(stored.matrix.tocsc(), permc_spec="MMD_ATA")
+        return spla.splu(matrix.tocsc(), permc_spec="MMD_ATA")
     except RuntimeError as err:
-        raise SolverError(f"the {role}'s 3D stiffness is singular ({err}): check the "
-                          "mesh's rim and side sets") from None
-    return loads.T @ lu.solve(loads)
+        raise SolverError(f"the {role}'s stiffness for the face coupling is singular "
+                          f"({err}): check the mesh's rim and side sets") from None
 
 
 def _plane_compliance(scene: Scene, mesh: GearMesh, flank: _Flank, role: str,
@@ -223,15 +227,11 @@ def _plane_compliance(scene: Scene, mesh: GearMesh, flank: _Flank, role: str,
     """(m, m) the plane model's approach at each grid load per N/mm of each."""
     stiffness = export_stiffness(scene.case, mesh, role, None, work, ccx,
                                  "the face coupling's plane model", threads)
-    lookup = {(int(n), int(d)): k for k, (n, d) in enumerate(zip(stiffness.nodes,
-                                                                stiffness.dofs, strict=True))}
+    rows = stiffness.rows_of(flank.node_ids, "the face coupling's plane model")
     shares = _grid_loads(flank, np.asarray(mesh.center), radius_mm)
     loads = np.zeros((stiffness.matrix.shape[0], len(radius_mm)))
-    for node, share, n in zip(flank.node_ids, shares, -flank.normals, strict=True):
-        for dof in range(2):
-            loads[lookup[(int(node), dof + 1)]] = share * n[dof]
-    lu = spla.splu(stiffness.matrix.tocsc(), permc_spec="MMD_ATA")
-    return loads.T @ lu.solve(loads)
+    loads[rows] = (shares[:, None, :] * -flank.normals[:, :, None]).reshape(-1, len(radius_mm))
+    return loads.T @ _factor(stiffness.matrix, role).solve(loads)
 
 
 def profile_radii(scene: Scene, role: str, g_span_mm: tuple[float, float],
@@ -246,13 +246,18 @@ def profile_radii(scene: Scene, role: str, g_span_mm: tuple[float, float],
     return np.linspace(lo, hi, PROFILE_POINTS)
 
 
+def plane_widths(z_mm: np.ndarray) -> np.ndarray:
+    """Each of evenly spaced planes' share of the face (the trapezoidal rule's weights)."""
+    width = np.full(len(z_mm), z_mm[1] - z_mm[0])
+    width[[0, -1]] *= 0.5
+    return width
+
+
 def _plane_shares(planes_mm: np.ndarray, nodes_mm: np.ndarray) -> np.ndarray:
     """(planes, nodes): each coarse hat's 1 N spread over the node planes by its shape
     and the planes' widths (the load), which also averages the planes' approach under
     it (the measure)."""
-    width = np.full(len(planes_mm), planes_mm[1] - planes_mm[0])
-    width[[0, -1]] *= 0.5
-    share = _hat_shares(nodes_mm, planes_mm) * width[:, None]
+    share = _hat_shares(nodes_mm, planes_mm) * plane_widths(planes_mm)[:, None]
     return share / share.sum(axis=0)
 
 
@@ -270,9 +275,7 @@ def body_coupling(scene: Scene, mesh: GearMesh, chain: SurfaceChain, role: str,
                              ccx, threads)
     c2 = _plane_compliance(scene, mesh, flank, role, radius, work / f"{role}_2d", ccx,
                            threads)
-    width = np.full(len(stack.z_mm), stack.z_mm[1] - stack.z_mm[0])
-    width[[0, -1]] *= 0.5
-    extra = c3 - np.kron(np.diag(1.0 / width), c2)
+    extra = c3 - np.kron(np.diag(1.0 / plane_widths(stack.z_mm)), c2)
     nodes = np.linspace(stack.z_mm[0], stack.z_mm[-1], hats + 1)
     project = np.kron(_plane_shares(stack.z_mm, nodes), np.eye(len(radius)))
     extra = project.T @ extra @ project
@@ -287,11 +290,12 @@ def coupling_hats(case: Case) -> int:
 def coupling_case(case: Case) -> Case:
     """The case meshed for the coupling: the 3D correction is the tooth body's, smooth
     along the flank, so its flank elements are ``COUPLING_SIZE_MODULES`` of the normal
-    module (the case's, where finer is asked for nowhere); one tooth a gear (teeth do
-    not couple: the rim is held), whatever the case's model holds."""
+    module (the case's, where finer is asked for nowhere), linear elements (the stacked
+    deck's) and one tooth a gear (teeth do not couple: the rim is held), whatever the
+    case's model holds."""
     size = max(case.mesh.contact_size_mm, COUPLING_SIZE_MODULES * case.pair.module_mm)
-    return replace(case, mesh=replace(case.mesh, contact_size_mm=size, pinion_teeth=1,
-                                      gear_teeth=1))
+    return replace(case, mesh=replace(case.mesh, contact_size_mm=size, order=1,
+                                      pinion_teeth=1, gear_teeth=1))
 
 
 def coupling_for(case: Case, g_span_mm: tuple[float, float], work: Path, ccx: CcxInfo,
@@ -368,16 +372,13 @@ def _evaluate(curves, terms: SectionTerms, angles: np.ndarray, n: int
             np.bincount(terms.contact, terms.blend * slope, minlength=n))
 
 
-def coupled_torques(curves, terms: SectionTerms, coupling, pinion_torque_Nmm: float,
-                    base_radius_mm: float, start_angle_rad: float, start_torque: np.ndarray,
-                    where: str) -> CoupledSolution:
-    """The coupled sections from their uncoupled solution. ``coupling``: the matrix
-    (FaceCoupling.matrix), or a function giving it at the contacts' torques per mm (with
-    neighbouring teeth in the model a tooth's share of a contact moves with its load):
-    then Newton runs again on the matrix at its solution until the torques hold still."""
-    if isinstance(coupling, np.ndarray):
-        return _newton(curves, terms, coupling, pinion_torque_Nmm, base_radius_mm,
-                       start_angle_rad, start_torque, where)
+def coupled_torques(curves, terms: SectionTerms, coupling: Callable[[np.ndarray], np.ndarray],
+                    pinion_torque_Nmm: float, base_radius_mm: float, start_angle_rad: float,
+                    start_torque: np.ndarray, where: str) -> CoupledSolution:
+    """The coupled sections from their uncoupled solution. ``coupling`` gives the matrix
+    (FaceCoupling.matrix) at the contacts' torques per mm: with neighbouring teeth in the
+    model a tooth's share of a contact moves with its load, and Newton runs again on the
+    matrix at its solution until the torques hold still (one round more otherwise)."""
     theta, tau = start_angle_rad, np.asarray(start_torque, dtype=float)
     scale = pinion_torque_Nmm / max(float(terms.contact_shares(len(tau)).sum()), 1e-300)
     for _ in range(MAX_SHARE_ROUNDS):
@@ -393,6 +394,24 @@ def coupled_torques(curves, terms: SectionTerms, coupling, pinion_torque_Nmm: fl
                             "face_coupling = \"none\" to use uncoupled sections")
 
 
+def coupling_at(coupling: FaceCoupling, curves, terms: SectionTerms, z_mm: np.ndarray,
+                width_mm: np.ndarray, g_mm: np.ndarray, pair: np.ndarray, geo
+                ) -> Callable[[np.ndarray], np.ndarray]:
+    """The contacts' coupling matrix as a function of their torques per mm: fixed (made
+    once) when every curve is one tooth pair's, else spread over each contact's teeth by
+    the curves' shares at those torques (contact_teeth)."""
+    def at(torque: np.ndarray) -> np.ndarray:
+        share, tooth, g = contact_teeth(curves, terms, torque, g_mm, pair,
+                                        geo.pinion.base_pitch_mm)
+        return coupling.matrix(z_mm, geo.pinion_radius_at(g), geo.gear_radius_at(g),
+                               width_mm, tooth, share)
+
+    if all(curves[j].tooth_share is None for j in np.unique(terms.curve)):
+        fixed = at(np.zeros(len(g_mm)))
+        return lambda torque: fixed
+    return at
+
+
 def _newton(curves, terms: SectionTerms, coupling_mm_per_N_per_mm: np.ndarray,
             pinion_torque_Nmm: float, base_radius_mm: float, start_angle_rad: float,
             start_torque: np.ndarray, where: str) -> CoupledSolution:
@@ -400,14 +419,15 @@ def _newton(curves, terms: SectionTerms, coupling_mm_per_N_per_mm: np.ndarray,
     tau_c = sum_t b_t T_t(theta + o_t - (M tau / r_b1)_c / r_b1), sum_c s_c tau_c = T."""
     n = len(start_torque)
     share = terms.contact_shares(n)
-    scale = pinion_torque_Nmm / max(float(share.sum()), 1e-300)
+    width = max(float(share.sum()), 1e-300)
+    scale = pinion_torque_Nmm / width  # the mean torque per mm: every row's unit
     m_rad = coupling_mm_per_N_per_mm / base_radius_mm ** 2  # rad per (N mm per mm)
     theta, tau = float(start_angle_rad), np.asarray(start_torque, dtype=float).copy()
 
     def residual(theta: float, tau: np.ndarray):
         lag = (m_rad @ tau)[terms.contact]
         got, slope = _evaluate(curves, terms, theta + terms.offset_rad - lag, n)
-        return np.append(tau - got, (share @ tau - pinion_torque_Nmm) / scale), slope
+        return np.append(tau - got, (share @ tau - pinion_torque_Nmm) / width), slope
 
     res, slope = residual(theta, tau)
     for step in range(MAX_NEWTON_STEPS):
@@ -417,7 +437,7 @@ def _newton(curves, terms: SectionTerms, coupling_mm_per_N_per_mm: np.ndarray,
         jac = np.zeros((n + 1, n + 1))
         jac[:n, :n] = np.eye(n) + slope[:, None] * m_rad
         jac[:n, n] = -slope
-        jac[n, :n] = share / scale
+        jac[n, :n] = share / width
         dx = np.linalg.solve(jac, -res)
         norm, t = float(np.max(np.abs(res))), 1.0
         while True:
@@ -457,5 +477,6 @@ def contact_teeth(curves, terms: SectionTerms, torque: np.ndarray, g_mm: np.ndar
 
 
 __all__ = ["BodyCoupling", "CoupledSolution", "FaceCoupling", "SectionTerms",
-           "body_coupling", "contact_teeth", "coupled_torques", "coupling_case",
-           "coupling_for", "coupling_hats", "face_coupling", "profile_radii"]
+           "body_coupling", "contact_teeth", "coupled_torques", "coupling_at", "coupling_case",
+           "coupling_for", "coupling_hats", "face_coupling", "plane_widths",
+           "profile_radii"]

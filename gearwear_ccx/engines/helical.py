@@ -51,7 +51,7 @@ from .face import (
     face_points,
     torque_curve,
 )
-from .face_coupling import FaceCoupling, SectionTerms, contact_teeth, coupled_torques
+from .face_coupling import FaceCoupling, SectionTerms, coupled_torques, coupling_at
 from .fields import Flanks
 
 # a contact carrying less than this share of the mean load per unit length is unloaded
@@ -210,6 +210,9 @@ class HelicalSetting:
     # alone); None: every pair that touches
     pairs: tuple[int, ...] | None = None
     flank_gap: FlankGap | None = None  # the run-in's wear gap over the flank
+    # the one-pair model's coupling per face position (its contacts stay where they
+    # are, so the run-in's passes make each once); None: not kept
+    coupling_cache: dict | None = None
 
 
 def solve_helical_position(scene: Scene, bodies: CondensedBodies, grid: CurveGrid,
@@ -228,7 +231,7 @@ def solve_helical_position(scene: Scene, bodies: CondensedBodies, grid: CurveGri
         theta = shared_rotation(grid, terms, case.torque_Nmm)
         angles = theta + terms.offset_rad
         if coupling is not None:
-            matrix = _coupling_at(coupling, grid, terms, contacts, setting.points, geo)
+            matrix = _coupling(coupling, grid, terms, contacts, setting, g0_mm, geo)
             start = np.bincount(terms.contact, terms.blend * _term_torques(grid, terms, angles),
                                 minlength=len(contacts.g_mm))
             sol = coupled_torques(grid.curves, terms, matrix, case.torque_Nmm,
@@ -246,22 +249,20 @@ def solve_helical_position(scene: Scene, bodies: CondensedBodies, grid: CurveGri
                      geo.pinion.base_radius_mm)
 
 
-def _coupling_at(coupling: FaceCoupling, grid: CurveGrid, terms: SectionTerms,
-                 contacts: Contacts, points: FacePoints, geo: PairGeometry):
-    """The contacts' coupling matrix; with neighbouring teeth in the model, the function
-    giving it at the contacts' torques (each tooth's share moves with the load)."""
-    z = points.z_mm[contacts.point]
-    width = points.weight_mm[contacts.point]
-
-    def at(torque: np.ndarray) -> np.ndarray:
-        share, tooth, g = contact_teeth(grid.curves, terms, torque, contacts.g_mm,
-                                        contacts.pair, geo.pinion.base_pitch_mm)
-        return coupling.matrix(z, geo.pinion_radius_at(g), geo.gear_radius_at(g), width,
-                               tooth, share)
-
-    if all(c.tooth_share is None for c in grid.curves):
-        return at(np.zeros(len(contacts.g_mm)))
-    return at
+def _coupling(coupling: FaceCoupling, grid: CurveGrid, terms: SectionTerms,
+              contacts: Contacts, setting: HelicalSetting, g0_mm: float, geo: PairGeometry):
+    """The contacts' coupling (face_coupling.coupling_at), kept in the setting's cache
+    for the one-pair model, whose contacts at a position never move."""
+    cache = setting.coupling_cache if setting.one_pair_model else None
+    if cache is not None and g0_mm in cache:
+        return cache[g0_mm]
+    points = setting.points
+    matrix = coupling_at(coupling, grid.curves, terms, points.z_mm[contacts.point],
+                         points.weight_mm[contacts.point], contacts.g_mm, contacts.pair,
+                         geo)
+    if cache is not None:
+        cache[g0_mm] = matrix
+    return matrix
 
 
 def _position(grid: CurveGrid, terms: SectionTerms, contacts: Contacts, g0_mm: float,
@@ -300,13 +301,14 @@ def curve_grid(scene: Scene, bodies: CondensedBodies, flanks: Flanks,
 def face_on_grid(scene: Scene, bodies: CondensedBodies, grid: CurveGrid,
                  positions: list[Position], points: FacePoints, label: str = "face",
                  coupling: FaceCoupling | None = None, pairs: tuple[int, ...] | None = None,
-                 flank_gap: FlankGap | None = None) -> list[FacePosition]:
+                 flank_gap: FlankGap | None = None, coupling_cache: dict | None = None
+                 ) -> list[FacePosition]:
     """The helical face (sections ``points``) with its middle at every position, on the
     pass's curves (extended in place where a section needs more torque); ``coupling``:
-    solve_helical_position; ``pairs``, ``flank_gap``: HelicalSetting's."""
+    solve_helical_position; ``pairs``, ``flank_gap``, ``coupling_cache``: HelicalSetting's."""
     case = scene.case
     setting = HelicalSetting(points, (float(grid.g_mm[0]), float(grid.g_mm[-1])),
-                             one_pair_model(case), pairs, flank_gap)
+                             one_pair_model(case), pairs, flank_gap, coupling_cache)
     elastic = initial_angle_guess(case, scene.geo)
     out = [solve_helical_position(scene, bodies, grid, pos.g_mm, setting, elastic, label,
                                   coupling) for pos in positions]

@@ -307,10 +307,12 @@ def _run_in(case: Case, solved: _FacePass, out_dir: Path, ccx: CcxInfo, report: 
     run_in.table().to_csv(out_dir / "face_life.csv", index=False, float_format="%.9g")
     _update_tables(out_dir / "face_life", run_in, solved)
     plot_face_life(out_dir, run_in, limit, f"{case.name}: run-in across the face")
-    reference = ("the even face" if solved.grid is None else
+    spur = solved.grid is None
+    reference = ("the even face" if spur else
                  f"the transverse section (a spur pair of m_t = {even.pair.module_mm:.5g} mm)")
+    factor = "K_Hbeta" if spur else "the contact lines' largest load over their mean"
     return {**run_in_summary(run_in, limit), "reference_life": reference,
-            "wear_map_end_mm": run_in.wear_map_end_mm.tolist()}
+            "factor": factor, "wear_map_end_mm": run_in.wear_map_end_mm.tolist()}
 
 
 def _update_tables(folder: Path, run_in, solved: _FacePass) -> None:
@@ -424,10 +426,8 @@ def _run_in_lines(block: dict) -> list[str]:
 
     evened = block["evened_at_cycles"]
     return [
-        f"run-in over {block.get('reference_life', 'the even face')}'s life to "
-        f"{block['wear_limit_mm']:g} mm: "
-        + ("K_Hbeta " if block.get("reference_life", "the even face") == "the even face"
-           else "the contact lines' largest load over their mean ") +
+        f"run-in over {block['reference_life']}'s life to {block['wear_limit_mm']:g} mm: "
+        f"{block['factor']} "
         f"{block['face_load_factor_first']:.3f} -> {block['face_load_factor_last']:.3f} "
         f"(largest over the pass), {block['face_load_factor_mean_first']:.3f} -> "
         f"{block['face_load_factor_mean_last']:.3f} (its mean over the positions), "

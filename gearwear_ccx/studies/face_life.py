@@ -29,6 +29,7 @@ import pandas as pd
 
 from ..common.errors import InputError
 from ..engines.face import FacePoints, FacePosition, face_torques
+from ..engines.helical import one_pair_model
 from ..inputs.case import Case
 from .life import first_crossing
 
@@ -75,8 +76,7 @@ class FaceRunIn:
 def check_run_in(case: Case) -> None:
     """The run-in's gap correction is linear in the load: a constant k_w only; a helical
     pair's reads each point's wear at its own place on the flank: one tooth pair."""
-    if case.pair.helix_angle_deg != 0.0 and max(case.mesh.pinion_teeth,
-                                                case.mesh.gear_teeth) > 1:
+    if case.pair.helix_angle_deg != 0.0 and not one_pair_model(case):
         raise InputError(f"{case.source or case.name}: a helical pair's run-in follows "
                          "each point of the flank, and a model with neighbouring teeth "
                          "shares a section's load between teeth; set [mesh] pinion_teeth "

@@ -34,7 +34,7 @@ from ..engines.face_coupling import FaceCoupling
 from ..engines.helical import CurveGrid, FlankGap, face_on_grid
 from ..gear.geometry import transverse_section
 from ..inputs.case import Case, FaceSpec
-from ..model.positions import Position, initial_angle_guess, torque_per_width
+from ..model.positions import Position, torque_per_width
 from ..wear.scene import Scene
 from .face_life import FaceRunIn, evening_rate, run_in_over
 
@@ -49,24 +49,37 @@ def transverse_life_case(case: Case) -> Case:
     return replace(case, pair=transverse_section(case.pair), face=FaceSpec())
 
 
-def load_ratios(results: list[FacePosition], points: FacePoints, scene: Scene,
+def reference_loads(scene: Scene, results: list[FacePosition]) -> np.ndarray:
+    """The transverse section's load per unit length at every contact of ``results``
+    (their order): what a contact's load is set against."""
+    g = np.concatenate([r.contact_g() for r in results])
+    return np.array([torque_per_width(scene.case, scene.geo, float(x)) for x in g]
+                    ) / scene.geo.pinion.base_radius_mm
+
+
+def load_ratios(results: list[FacePosition], points: FacePoints, reference: np.ndarray,
                 g_mm: np.ndarray) -> np.ndarray:
-    """(g, points): each point's load over the transverse section's at each g of the
-    path, from every contact the pass's positions put at that point (interpolated in g
-    between them; a point never reached takes the nearest)."""
+    """(g, points): each point's load over the transverse section's (``reference``, per
+    contact) at each g of the path, from every contact the pass's positions put at that
+    point (interpolated in g between them; a point never reached takes the nearest)."""
     out = np.zeros((len(g_mm), len(points.z_mm)))
     rows = [(r.contact_points(points), r.contact_g(), r.load_N_per_mm) for r in results]
     point = np.concatenate([p for p, _, _ in rows])
     g = np.concatenate([c for _, c, _ in rows])
-    load = np.concatenate([w for _, _, w in rows])
-    rb = scene.geo.pinion.base_radius_mm
-    reference = np.array([torque_per_width(scene.case, scene.geo, float(x)) for x in g]) / rb
-    ratio = load / reference
+    ratio = np.concatenate([w for _, _, w in rows]) / reference
     for j in range(len(points.z_mm)):
         on = point == j
         order = np.argsort(g[on])
         out[:, j] = np.interp(g_mm, g[on][order], ratio[on][order])
     return out
+
+
+def _elastic_angle(result: FacePosition, face_width_mm: float) -> float:
+    """The transverse curve's elastic angle at the position's mean torque per mm."""
+    curve = result.curve
+    mean = result.torque_Nmm / face_width_mm
+    return float(np.interp(mean, curve.torque_Nmm_per_mm, curve.angle_rad)
+                 - curve.angle_rad[0])
 
 
 def helical_run_in(scene: Scene, bodies: CondensedBodies, grid: CurveGrid,
@@ -79,17 +92,20 @@ def helical_run_in(scene: Scene, bodies: CondensedBodies, grid: CurveGrid,
     rb = scene.geo.pinion.base_radius_mm
     width = float(points.weight_mm.sum())
     rates = np.array([evening_rate(r, width, rb) for r in unworn])
-    approach_mm = rb * initial_angle_guess(scene.case, scene.geo)
+    approach_mm = rb * float(np.mean([_elastic_angle(r, width) for r in unworn]))
+    reference = reference_loads(scene, unworn)  # the contacts stay where they are
+    cache: dict = {}
 
     def loads(wear_gap: np.ndarray):
         worn = face_on_grid(scene, bodies, grid, positions, points, "run-in", coupling,
-                            flank_gap=FlankGap(g, wear_gap))
+                            flank_gap=FlankGap(g, wear_gap), coupling_cache=cache)
         factors = np.array([r.face_load_factor(points) for r in worn])
-        return (load_ratios(worn, points, scene, g),
+        return (load_ratios(worn, points, reference, g),
                 (float(factors.max()), float(factors.mean())))
 
     return run_in_over(loads, g, len(points.z_mm), rates,
                        SUBSTEP_APPROACH_SHARE * approach_mm, life_dir)
 
 
-__all__ = ["SUBSTEP_APPROACH_SHARE", "helical_run_in", "load_ratios", "transverse_life_case"]
+__all__ = ["SUBSTEP_APPROACH_SHARE", "helical_run_in", "load_ratios", "reference_loads",
+           "transverse_life_case"]

@@ -9,25 +9,25 @@ quads, and every map is a point field on them (units in the field's name).
 
 from __future__ import annotations
 
-import math
 from pathlib import Path
 
 import meshio
 import numpy as np
 
+from ..wear.scene import rotate_about
+
 
 def flank_points(flank_xy: np.ndarray, flank_g_mm: np.ndarray, g_mm: np.ndarray,
                  z_mm: np.ndarray, turn_per_mm: float) -> np.ndarray:
     """(len(g) * len(z), 3) the flank's points, g fastest: the flank polyline (its
-    nodes' g) interpolated at each g, each row of z turned by z * turn_per_mm."""
+    nodes' g) interpolated at each g, each row of z turned by z * turn_per_mm about the
+    pinion's axis (its frame's origin)."""
     order = np.argsort(flank_g_mm)
     x = np.interp(g_mm, flank_g_mm[order], flank_xy[order, 0])
     y = np.interp(g_mm, flank_g_mm[order], flank_xy[order, 1])
-    rows = []
-    for z in z_mm:
-        c, s = math.cos(z * turn_per_mm), math.sin(z * turn_per_mm)
-        rows.append(np.column_stack([c * x - s * y, s * x + c * y, np.full(len(g_mm), z)]))
-    return np.vstack(rows)
+    xy = np.column_stack([x, y])
+    return np.vstack([np.column_stack([rotate_about(xy, z * turn_per_mm, (0.0, 0.0)),
+                                       np.full(len(g_mm), z)]) for z in z_mm])
 
 
 def write_flank_surface(path: Path, points_xyz: np.ndarray, n_g: int, n_z: int,
