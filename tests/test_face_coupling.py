@@ -111,3 +111,18 @@ def test_the_teeth_of_a_contact_follow_the_curves_shares():
     assert np.array_equal(tooth, [[-1, 0, 0], [-2, -1, -1]])
     assert np.allclose(g, [[6.0, 14.0, 14.0], [7.0, 15.0, 15.0]])
     assert np.allclose(got_share.sum(axis=1), 1.0)
+
+
+def test_the_coupling_meshes_its_own_linear_tooth():
+    """The coupling's 3D body is stacked from linear elements of one tooth a gear at
+    0.08 normal module on the flank, whatever the case's order, tooth count and (finer)
+    contact size: a quadratic three-tooth case still takes the default coupling."""
+    from gearwear_ccx.engines.face_coupling import coupling_case
+
+    case = load_case(CASES / "seed_pom_steel.toml")
+    case = replace(case, mesh=replace(case.mesh, order=2, pinion_teeth=3, gear_teeth=3))
+    mesh = coupling_case(case).mesh
+    assert (mesh.order, mesh.pinion_teeth, mesh.gear_teeth) == (1, 1, 1)
+    assert mesh.contact_size_mm == pytest.approx(0.08 * 2.5)
+    coarse = replace(case, mesh=replace(case.mesh, contact_size_mm=0.5))
+    assert coupling_case(coarse).mesh.contact_size_mm == 0.5
