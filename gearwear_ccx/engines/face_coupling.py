@@ -360,16 +360,22 @@ class CoupledSolution:
     steps: int
 
 
+def term_values(curves, terms: SectionTerms, angles: np.ndarray, slope: bool = False
+                ) -> np.ndarray:
+    """Each term's curve torque per mm (``slope``: its derivative in the rotation) at
+    the terms' rotations ``angles``."""
+    out = np.zeros(len(angles))
+    for j in np.unique(terms.curve[terms.blend > 0.0]):
+        on = terms.curve == j
+        out[on] = (curves[j].slope_at if slope else curves[j].torque_at)(angles[on])
+    return out
+
+
 def _evaluate(curves, terms: SectionTerms, angles: np.ndarray, n: int
               ) -> tuple[np.ndarray, np.ndarray]:
     """(each contact's blended torque, its slope) at the terms' rotations."""
-    torque, slope = np.zeros(len(angles)), np.zeros(len(angles))
-    for j in np.unique(terms.curve[terms.blend > 0.0]):
-        on = terms.curve == j
-        torque[on] = curves[j].torque_at(angles[on])
-        slope[on] = curves[j].slope_at(angles[on])
-    return (np.bincount(terms.contact, terms.blend * torque, minlength=n),
-            np.bincount(terms.contact, terms.blend * slope, minlength=n))
+    return tuple(np.bincount(terms.contact, terms.blend * term_values(curves, terms, angles, d),
+                             minlength=n) for d in (False, True))
 
 
 def coupled_torques(curves, terms: SectionTerms, coupling: Callable[[np.ndarray], np.ndarray],
@@ -479,4 +485,4 @@ def contact_teeth(curves, terms: SectionTerms, torque: np.ndarray, g_mm: np.ndar
 __all__ = ["BodyCoupling", "CoupledSolution", "FaceCoupling", "SectionTerms",
            "body_coupling", "contact_teeth", "coupled_torques", "coupling_at", "coupling_case",
            "coupling_for", "coupling_hats", "face_coupling", "plane_widths",
-           "profile_radii"]
+           "profile_radii", "term_values"]

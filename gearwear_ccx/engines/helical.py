@@ -51,7 +51,13 @@ from .face import (
     face_points,
     torque_curve,
 )
-from .face_coupling import FaceCoupling, SectionTerms, coupled_torques, coupling_at
+from .face_coupling import (
+    FaceCoupling,
+    SectionTerms,
+    coupled_torques,
+    coupling_at,
+    term_values,
+)
 from .fields import Flanks
 
 # a contact carrying less than this share of the mean load per unit length is unloaded
@@ -148,11 +154,7 @@ def _terms(grid: CurveGrid, contacts: Contacts, points: FacePoints, geo: PairGeo
 
 def _term_torques(grid: CurveGrid, terms: SectionTerms, angles: np.ndarray) -> np.ndarray:
     """Each term's curve torque per mm at its rotation ``angles``."""
-    out = np.zeros(len(terms.curve))
-    for j in np.unique(terms.curve[terms.blend > 0.0]):
-        on = terms.curve == j
-        out[on] = grid.curves[j].torque_at(angles[on])
-    return out
+    return term_values(grid.curves, terms, angles)
 
 
 def _curve_torques(grid: CurveGrid, terms: SectionTerms, theta: float) -> np.ndarray:

@@ -53,16 +53,20 @@ class FaceRunIn:
     max_wear_face_mm: np.ndarray
     mean_wear_mean_load_mm: np.ndarray
     mean_wear_worst_section_mm: np.ndarray
-    # (positions, points): each section's wear at each position's contact at the end
-    wear_map_end_mm: np.ndarray | None = None
     # (updates, positions, points): each section's load over the mean at the update's
     # start and its wear at the update's end (DIR/face_life/face_NNN.csv)
-    load_maps: np.ndarray | None = None
-    wear_maps_mm: np.ndarray | None = None
+    load_maps: np.ndarray
+    wear_maps_mm: np.ndarray
+
+    @property
+    def wear_map_end_mm(self) -> np.ndarray:
+        """(positions, points): each section's wear at each position's contact at the
+        end."""
+        return self.wear_maps_mm[-1]
 
     def table(self) -> pd.DataFrame:
         return pd.DataFrame({k: getattr(self, k) for k in self.__dataclass_fields__
-                             if k not in ("wear_map_end_mm", "load_maps", "wear_maps_mm")})
+                             if k not in ("load_maps", "wear_maps_mm")})
 
     def update_table(self, k: int, g_mm: np.ndarray, z_mm: np.ndarray) -> pd.DataFrame:
         """face_NNN.csv of update k (0-based): per position and point across the face
@@ -170,8 +174,7 @@ def run_in_over(loads: Callable, g_mm: np.ndarray, points: int,
     factors = np.asarray(factors)
     return FaceRunIn(cycles, factors[:, 0], factors[:, 1], wear.max(axis=1),
                      np.asarray(face_max), wear.mean(axis=1), np.asarray(face_mean),
-                     wear[-1][:, None] + wear_gap, np.asarray(load_maps),
-                     np.asarray(wear_maps))
+                     np.asarray(load_maps), np.asarray(wear_maps))
 
 
 def face_run_in(unworn: list[FacePosition], points: FacePoints, life_dir: Path,
